@@ -1,0 +1,40 @@
+# grainlab: `make demo` runs the stack and a demo study; `make test` runs the whole suite.
+# Both install what is missing (YADE, Redis, the .venv) on a Debian/Ubuntu machine.
+
+PORT ?= $(or $(GRAINLAB_PORT),8000)
+URL := http://127.0.0.1:$(PORT)
+N ?= 10000
+PYTEST_ARGS ?=
+
+export GRAINLAB_PORT := $(PORT)
+
+.PHONY: demo test up down status install test-deps validate-triaxial clean
+
+install:
+	@bin/stack install
+
+up:
+	@bin/stack up
+
+down:
+	@bin/stack down
+
+status:
+	@bin/stack status
+
+demo: up
+	@.venv/bin/grainlab --url $(URL) submit studies/demo-triaxial.yaml --wait
+	@echo
+	@echo "Dashboard: $(URL)/   (stop the stack with: make down)"
+
+test-deps: install
+	@bin/test-services
+
+test: test-deps
+	.venv/bin/python -m pytest $(PYTEST_ARGS)
+
+validate-triaxial: up
+	.venv/bin/python -m bench.validate_triaxial --url $(URL) --particles $(N)
+
+clean: down
+	rm -rf var/

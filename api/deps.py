@@ -1,0 +1,50 @@
+"""What routes are handed: settings, a database session, and the caller's rights."""
+
+from __future__ import annotations
+
+import hmac
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, status
+from sqlalchemy.orm import Session
+
+from core.config import Settings, get_settings
+from storage.db import session_scope
+
+
+def get_session() -> Iterator[Session]:
+    with session_scope() as session:
+        yield session
+
+
+def _bearer(request: Request) -> str:
+    header = request.headers.get("authorization", "")
+    scheme, _, token = header.partition(" ")
+    return token.strip() if scheme.lower() == "bearer" else ""
+
+
+def _matches(given: str, expected: str) -> bool:
+    return bool(expected) and hmac.compare_digest(given.encode(), expected.encode())
+
+
+def require_write(request: Request, settings: Annotated[Settings, Depends(get_settings)]) -> str:
+    token = _bearer(request)
+    if not _matches(token, settings.api_token):
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid 'Authorization: Bearer <token>' is required",
+                            headers={"WWW-Authenticate": "Bearer"})
+    return token
+
+
+def require_read(request: Request, settings: Annotated[Settings, Depends(get_settings)]) -> None:
+    if not settings.read_token:
+        return
+    token = _bearer(request) or request.query_params.get("token", "")
+    if not (_matches(token, settings.read_token) or _matches(token, settings.api_token)):
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
+                            headers={"WWW-Authenticate": "Bearer"})
+
+
+SessionDep = Annotated[Session, Depends(get_session)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+WriteToken = Annotated[str, Depends(require_write)]

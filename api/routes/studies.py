@@ -1,0 +1,180 @@
+"""Studies: submit, list, inspect, cancel, follow, download."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.responses import FileResponse, StreamingResponse
+from pydantic import ValidationError
+
+from storage import cases as case_store
+from storage import datasets, files, results
+from storage.db import session_scope
+from storage.studies import case_counts, get_study, list_studies
+from workers import dispatch
+
+from ..deps import SessionDep, SettingsDep, WriteToken, require_read
+from ..errors import field_errors, unprocessable
+from ..schemas import CancelResult, CasePage, ErrorBody, Preview, StudyCreated, StudyPage, StudyPublic
+from ..submission import BadSpec, parse_body, store_study, validate_spec
+from ..views import case_public, study_public
+
+router = APIRouter(prefix="/api/studies", tags=["studies"], dependencies=[Depends(require_read)])
+
+SPEC_BODY = {"requestBody": {"required": True, "content": {
+    "application/json": {"schema": {"$ref": "#/components/schemas/StudySpec"}},
+    "application/yaml": {"schema": {"$ref": "#/components/schemas/StudySpec"}}}}}
+ERRORS = {401: {"model": ErrorBody}, 413: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+
+
+async def _read_spec(request: Request, max_bytes: int, max_cases: int):
+    raw = await request.body()
+    if len(raw) > max_bytes:
+        raise HTTPException(413, f"the body is {len(raw)} bytes; at most {max_bytes} allowed")
+    data = parse_body(raw, request.headers.get("content-type", "application/json"))
+    try:
+        return validate_spec(data, max_cases=max_cases)
+    except ValidationError as exc:
+        raise BadSpec(field_errors(exc, data.get("kind") if isinstance(data.get("kind"), str) else None)) from None
+
+
+@router.post("", status_code=201, response_model=StudyCreated, openapi_extra=SPEC_BODY, responses=ERRORS)
+async def submit_study(request: Request, session: SessionDep, settings: SettingsDep, _token: WriteToken):
+    """Submit a StudySpec (JSON or YAML): validate, expand the sweep, store, queue."""
+    try:
+        spec, cases = await _read_spec(request, settings.max_body_bytes, settings.max_cases_per_study)
+    except BadSpec as exc:
+        return unprocessable(exc.errors)
+    study = store_study(session=session, spec=spec, cases=cases)
+    session.commit()  # the database is the record: queue only what is committed
+    dispatch.dispatch_queued({c.id for c in study.cases})
+    rows = [case_public(c) for c in study.cases]
+    public = study_public(study, case_counts(session=session, study_ids=[study.id]))
+    return StudyCreated(**public.model_dump(), cases=rows)
+
+
+@router.post("/preview", response_model=Preview, openapi_extra=SPEC_BODY, responses=ERRORS)
+async def preview_study(request: Request, settings: SettingsDep):
+    """Validate a StudySpec and list its cases without storing anything."""
+    try:
+        spec, cases = await _read_spec(request, settings.max_body_bytes, settings.max_cases_per_study)
+    except BadSpec as exc:
+        return unprocessable(exc.errors)
+    swept = spec.swept()
+    points = [{name: c.model_dump(mode="json")[name] for name in swept} for c in cases]
+    return Preview(n_cases=len(cases), swept=swept, cases=points[:1000])
+
+
+@router.get("", response_model=StudyPage)
+def studies(session: SessionDep, offset: Annotated[int, Query(ge=0)] = 0,
+            limit: Annotated[int, Query(ge=1, le=500)] = 50, kind: str | None = None,
+            state: str | None = None, name: Annotated[str | None, Query(max_length=200)] = None):
+    """Studies, newest first, paginated and filtered by kind, state and name."""
+    rows, total = list_studies(session=session, offset=offset, limit=limit, kind=kind, state=state, name=name)
+    counts = case_counts(session=session, study_ids=[s.id for s in rows])
+    return StudyPage(total=total, offset=offset, limit=limit, items=[study_public(s, counts) for s in rows])
+
+
+def _study(session, study_id: int):
+    from storage.studies import NotFound
+
+    try:
+        return get_study(session=session, study_id=study_id)
+    except NotFound as exc:
+        raise HTTPException(404, str(exc)) from None
+
+
+@router.get("/{study_id}", response_model=StudyPublic, responses={404: {"model": ErrorBody}})
+def study(study_id: int, session: SessionDep):
+    """A study's state, counts of cases by state and progress 0..1."""
+    row = _study(session, study_id)
+    return study_public(row, case_counts(session=session, study_ids=[row.id]))
+
+
+@router.get("/{study_id}/cases", response_model=CasePage, responses={404: {"model": ErrorBody}})
+def study_cases(study_id: int, session: SessionDep, offset: Annotated[int, Query(ge=0)] = 0,
+                limit: Annotated[int, Query(ge=1, le=1000)] = 1000):
+    """A study's cases: parameters, state, progress and summary scalars."""
+    _study(session, study_id)
+    rows, total = case_store.list_cases(session=session, study_id=study_id, offset=offset, limit=limit)
+    return CasePage(total=total, offset=offset, limit=limit, items=[case_public(c) for c in rows])
+
+
+@router.get("/{study_id}/dataset.nc", response_class=FileResponse,
+            responses={200: {"content": {"application/x-netcdf": {}}}, 404: {"model": ErrorBody},
+                       409: {"model": ErrorBody}})
+def study_dataset(study_id: int, session: SessionDep):
+    """The study's combined netCDF file: cases stacked along the swept parameters."""
+    row = _study(session, study_id)
+    try:
+        relative = datasets.study_dataset(session=session, study=row)
+    except datasets.DatasetUnavailable as exc:
+        raise HTTPException(409, str(exc)) from None
+    return FileResponse(files.resolve(relative), media_type="application/x-netcdf",
+                        filename=f"study-{study_id}.nc")
+
+
+@router.get("/{study_id}/curves", responses={404: {"model": ErrorBody}})
+def study_curves(study_id: int, session: SessionDep, names: str = "", max_points: int = 400) -> dict:
+    """Every finished case's curves (for the comparison plots), keyed by case id, with its point."""
+    _study(session, study_id)
+    rows, _ = case_store.list_cases(session=session, study_id=study_id)
+    wanted = [n for n in names.split(",") if n] or None
+    out = {}
+    for row in rows:
+        if row.state == "done" and row.result_path:
+            entry = results.curves(row.result_path, wanted, max(10, min(max_points, 2000)))
+            out[str(row.id)] = {"point": row.point, "variables": entry["variables"]}
+    return {"cases": out}
+
+
+@router.post("/{study_id}/cancel", response_model=CancelResult, responses={401: {"model": ErrorBody},
+                                                                          404: {"model": ErrorBody}})
+def cancel_study(study_id: int, session: SessionDep, _token: WriteToken):
+    """Cancel every case of the study that has not finished (running children are killed)."""
+    _study(session, study_id)
+    return CancelResult(cancelled=case_store.cancel(session=session, study_id=study_id))
+
+
+@router.get("/{study_id}/events", response_class=StreamingResponse,
+            responses={200: {"content": {"text/event-stream": {}}}, 404: {"model": ErrorBody}})
+async def study_events(study_id: int, session: SessionDep):
+    """Server-sent events: the study (event 'study') and each changed case (event 'case')."""
+    _study(session, study_id)
+    session.close()
+
+    seen: dict[int, tuple] = {}
+
+    def poll() -> tuple[list[dict], dict]:
+        with session_scope() as s:
+            row = get_study(session=s, study_id=study_id)
+            public = study_public(row, case_counts(session=s, study_ids=[study_id]))
+            changed = []
+            for case in case_store.list_cases(session=s, study_id=study_id)[0]:
+                mark = (case.state, round(case.progress, 3))
+                if seen.get(case.id) != mark:
+                    seen[case.id] = mark
+                    changed.append(case_public(case).model_dump(mode="json"))
+        return changed, public.model_dump(mode="json")
+
+    async def stream():
+        last_study = None
+        while True:
+            changed, study_json = await asyncio.to_thread(poll)
+            for item in changed:
+                yield f"event: case\ndata: {json.dumps(item)}\n\n"
+            if study_json != last_study:
+                last_study = study_json
+                yield f"event: study\ndata: {json.dumps(study_json)}\n\n"
+            if study_json["state"] in ("done", "failed", "cancelled"):
+                yield "event: end\ndata: {}\n\n"
+                return
+            yield ": keep-alive\n\n"
+            await asyncio.sleep(1.0)
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+

@@ -1,0 +1,102 @@
+"""The API's public shapes (what clients send and get back), apart from storage models."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class FieldError(BaseModel):
+    loc: list[str | int] = Field(..., description="Where the problem is, e.g. ['base', 'beta_r'].")
+    msg: str
+    type: str
+    allowed: str | None = Field(None, description="The allowed range or values of the field, when known.")
+
+
+class ErrorBody(BaseModel):
+    detail: list[FieldError] | str
+
+
+class AttemptPublic(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    number: int
+    worker: str | None
+    started_at: datetime
+    heartbeat_at: datetime
+    ended_at: datetime | None
+    outcome: str
+    reason: str | None
+
+
+class CasePublic(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    study_id: int
+    kind: str
+    hash: str
+    params: dict[str, Any]
+    point: dict[str, Any] = Field(..., description="The swept parameters' values for this case.")
+    state: str = Field(..., description="queued, preparing, running, done, failed or cancelled")
+    progress: float = Field(..., ge=0, le=1)
+    status: dict[str, Any] = Field(..., description="iteration, simulated time, phase, eta_s while running")
+    specimen: str | None = Field(None, validation_alias="specimen_id")
+    cache_hit: bool
+    source_case_id: int | None
+    attempts: list[AttemptPublic]
+    summary: dict[str, Any]
+    reason: str | None
+    created_at: datetime
+    updated_at: datetime
+
+
+class StudyPublic(BaseModel):
+    id: int
+    name: str
+    kind: str
+    state: str
+    progress: float = Field(..., ge=0, le=1)
+    counts: dict[str, int]
+    total: int
+    priority: int
+    swept: list[str]
+    spec: dict[str, Any]
+    created_at: datetime
+
+
+class StudyCreated(StudyPublic):
+    cases: list[CasePublic]
+
+
+class Page(BaseModel):
+    total: int
+    offset: int
+    limit: int
+
+
+class StudyPage(Page):
+    items: list[StudyPublic]
+
+
+class CasePage(Page):
+    items: list[CasePublic]
+
+
+class Health(BaseModel):
+    ok: bool
+    database: str
+    broker: str
+    workers: list[str]
+
+
+class CancelResult(BaseModel):
+    cancelled: list[int]
+
+
+class Preview(BaseModel):
+    n_cases: int
+    swept: list[str]
+    cases: list[dict[str, Any]]

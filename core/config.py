@@ -1,0 +1,51 @@
+"""One settings object for the API and the workers, from ``GRAINLAB_*`` variables."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Settings(BaseSettings):
+    """Service configuration. Every field can be set as ``GRAINLAB_<NAME>``."""
+
+    model_config = SettingsConfigDict(env_prefix="GRAINLAB_", extra="ignore")
+
+    data_dir: Path = Field(ROOT / "var", description="Results, specimens, logs and the default SQLite file.")
+    database_url: str = Field("", description="SQLAlchemy URL; empty means SQLite under data_dir.")
+    redis_url: str = "redis://127.0.0.1:6379/0"
+    queue: str = Field("grainlab", pattern=r"^[\w.-]+$", description="Celery queue name (one per deployment).")
+    port: int = Field(8000, ge=1, le=65535, description="Port of the API and dashboard.")
+    api_token: str = Field("dev-token", description="Bearer token required for writes.")
+    read_token: str = Field("", description="When set, reads need this token (or the write token) too.")
+    environment: str = Field("development", description="'production' refuses the default token.")
+    yade_command: str = Field("yade", description="The YADE launcher run in the child process.")
+    yade_threads: int = Field(1, ge=1, le=64, description="OpenMP threads per YADE child.")
+    case_time_limit_s: float = Field(6 * 3600, gt=0, description="A case's child is killed after this long.")
+    max_cases_per_study: int = Field(1000, ge=1)
+    max_body_bytes: int = Field(1_000_000, ge=1024)
+    heartbeat_s: float = Field(5.0, gt=0)
+    stale_after_s: float = Field(60.0, gt=0, description="An attempt without heartbeat this long is requeued.")
+    max_infra_retries: int = Field(3, ge=0)
+
+    @property
+    def sqlalchemy_url(self) -> str:
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{self.data_dir / 'grainlab.sqlite'}"
+
+    def check(self) -> None:
+        if self.environment == "production" and self.api_token == "dev-token":
+            raise RuntimeError("GRAINLAB_API_TOKEN must be set in production")
+
+
+@lru_cache
+def get_settings() -> Settings:
+    settings = Settings()
+    settings.check()
+    return settings

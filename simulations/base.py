@@ -1,0 +1,136 @@
+"""What every case kind declares: parameters, outputs, script, and how a case is identified.
+
+This package is the single source of parameter definitions: the API schema, the
+dashboard form, the client's offline validation and the worker all read them here.
+It knows nothing of HTTP, Celery or databases.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+SCRIPTS = Path(__file__).resolve().parent / "scripts"
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A result variable or summary attribute: CF ``units`` and ``long_name``."""
+
+    units: str
+    long_name: str
+
+
+def unit(u: str, symbol: str = "") -> dict[str, Any]:
+    """``json_schema_extra`` for a parameter: its unit and the paper's symbol."""
+    extra: dict[str, Any] = {"unit": u}
+    if symbol:
+        extra["symbol"] = symbol
+    return extra
+
+
+class MaterialParams(BaseModel):
+    """The contact law and grains shared by every case kind (paper's Table 1 as defaults)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    seed: int = Field(1, ge=0, le=2**31 - 1, description="Random seed of the particle generation.")
+    mean_radius_m: float = Field(0.1, ge=1e-4, le=10.0, description="Mean particle radius.",
+                                 json_schema_extra=unit("m", "R_m"))
+    radius_spread: float = Field(0.25, ge=0.0, le=0.6,
+                                 description="Radii are uniform in mean_radius·(1 ± radius_spread).",
+                                 json_schema_extra=unit("1"))
+    particle_density_kg_m3: float = Field(2600.0, ge=100.0, le=20000.0,
+                                          description="Grain density (the paper's 1631 kg/m³ at porosity 0.373).",
+                                          json_schema_extra=unit("kg/m³", "ρ"))
+    normal_modulus_mpa: float = Field(100.0, ge=0.1, le=1e5, description="Normal local modulus.",
+                                      json_schema_extra=unit("MPa", "K^n"))
+    stiffness_ratio: float = Field(0.3, ge=0.0, le=1.0, description="Shear to normal modulus ratio.",
+                                   json_schema_extra=unit("1", "K^s/K^n"))
+    friction_angle_deg: float = Field(45.0, ge=0.0, le=89.0, description="Contact friction angle.",
+                                      json_schema_extra=unit("°", "φ"))
+    beta_r: float = Field(0.2, ge=0.0, le=10.0, description="Rolling stiffness coefficient (eq. 7).",
+                          json_schema_extra=unit("1", "β_r"))
+    rolling_law: Literal["paper", "yade"] = Field(
+        "paper", description="'paper': β_r as eqs 6-8 define it; 'yade': β_r passed as YADE's alphaKr.")
+    damping: float = Field(0.2, ge=0.0, le=0.9, description="Local (non-viscous) damping of the integrator.",
+                           json_schema_extra=unit("1"))
+
+
+@dataclass(frozen=True)
+class CaseKind:
+    """A kind of case: its parameter model, its YADE script and its result layout."""
+
+    name: str
+    title: str
+    params_model: type[BaseModel]
+    script: str
+    dimension: str
+    coordinate: str
+    outputs: dict[str, Variable]
+    summary: dict[str, Variable]
+    specimen_fields: tuple[str, ...]
+    plots: tuple[str, ...] = field(default=())
+
+    @property
+    def script_path(self) -> Path:
+        return SCRIPTS / self.script
+
+    def script_version(self) -> str:
+        """Hash of the YADE script and its shared helpers: part of every case hash."""
+        digest = hashlib.sha256()
+        for path in sorted({self.script_path, SCRIPTS / "yade_common.py"}):
+            if path.exists():
+                digest.update(path.name.encode())
+                digest.update(path.read_bytes())
+        return digest.hexdigest()[:16]
+
+    def validate(self, params: dict[str, Any]) -> BaseModel:
+        return self.params_model.model_validate(params)
+
+    def case_hash(self, params: BaseModel) -> str:
+        """Canonical identity: the same physics gives the same hash however it was spelled."""
+        return canonical_hash({"kind": self.name, "params": params.model_dump(mode="json"),
+                               "script": self.script_version()})
+
+    def specimen_hash(self, params: BaseModel) -> str:
+        """Identity of the prepared specimen (or layer) this case starts from."""
+        values = params.model_dump(mode="json")
+        prep = {name: values[name] for name in self.specimen_fields}
+        return canonical_hash({"kind": self.name, "specimen": prep, "script": self.script_version()})
+
+
+def canonical_hash(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def allowed(model: type[BaseModel], name: str) -> str | None:
+    """The allowed range or values of a parameter, as a short human sentence (for error messages)."""
+    import annotated_types as at
+
+    field = model.model_fields.get(name)
+    if field is None:
+        return f"known parameters: {', '.join(sorted(model.model_fields))}"
+    low = high = None
+    for meta in field.metadata:
+        if isinstance(meta, at.Ge):
+            low = f"{meta.ge} ≤ "
+        elif isinstance(meta, at.Gt):
+            low = f"{meta.gt} < "
+        elif isinstance(meta, at.Le):
+            high = f" ≤ {meta.le}"
+        elif isinstance(meta, at.Lt):
+            high = f" < {meta.lt}"
+    unit_ = (field.json_schema_extra or {}).get("unit", "") if isinstance(field.json_schema_extra, dict) else ""
+    if low or high:
+        return f"{low or ''}{name}{high or ''}" + (f" ({unit_})" if unit_ and unit_ != "1" else "")
+    choices = getattr(field.annotation, "__args__", None)
+    if choices and all(isinstance(c, str) for c in choices):
+        return "one of " + ", ".join(choices)
+    return None

@@ -1,0 +1,61 @@
+"""How a YADE child is invoked and how it talks back (a job file in, progress lines and arrays out).
+
+The child reads ``job.json`` (parameters come only through this data file, never
+through a command line or code) and writes ``result.npz`` + ``result.json`` (or
+``specimen.json`` when preparing) into its output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel
+
+from .base import CaseKind
+
+PROGRESS_PREFIX = "GRAINLAB_PROGRESS "
+
+
+def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
+              output_dir: Path) -> Path:
+    """Write the child's job file into ``output_dir`` and return its path."""
+    if mode not in ("prepare", "run"):
+        raise ValueError(f"mode must be prepare or run, not {mode!r}")
+    values = params.model_dump(mode="json") if isinstance(params, BaseModel) else dict(params)
+    job = {"kind": kind.name, "params": values, "mode": mode,
+           "specimen_path": str(specimen_path), "output_dir": str(output_dir)}
+    output_dir.mkdir(parents=True, exist_ok=True)
+    path = output_dir / "job.json"
+    path.write_text(json.dumps(job, indent=1))
+    return path
+
+
+def command(*, kind: CaseKind, job_path: Path, threads: int = 1, launcher: str = "yade") -> list[str]:
+    """argv of the child: YADE's launcher, headless, exiting when the script ends."""
+    return [launcher, "-n", "-j", str(int(threads)), "-x", str(kind.script_path), str(job_path)]
+
+
+def child_env(threads: int = 1) -> dict[str, str]:
+    """The child runs under Debian's Python: drop the service's virtual environment from its env."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    venv = os.environ.get("VIRTUAL_ENV")
+    if venv:
+        env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
+                                      if not p.startswith(venv))
+    env["OMP_NUM_THREADS"] = str(int(threads))
+    env.setdefault("PATH", "/usr/local/bin:/usr/bin:/bin")
+    return env
+
+
+def parse_progress(line: str) -> dict[str, Any] | None:
+    """The progress record in a child's output line, or None."""
+    if not line.startswith(PROGRESS_PREFIX):
+        return None
+    try:
+        record = json.loads(line[len(PROGRESS_PREFIX):])
+    except ValueError:
+        return None
+    return record if isinstance(record, dict) else None

@@ -1,0 +1,72 @@
+"""Drained triaxial test (paper section 3): parameters, outputs and script."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field, model_validator
+
+from .base import CaseKind, MaterialParams, Variable, unit
+
+# The paper's specimen: 10,000 particles of mean radius 0.1 m in 2.9 m × 5.8 m × 2.9 m (y is axial).
+PAPER_BOX_M = (2.9, 5.8, 2.9)
+PAPER_PARTICLES = 10_000
+PAPER_RADIUS_M = 0.1
+
+Length = Annotated[float, Field(gt=0.01, le=1000.0)]
+
+
+class TriaxialParams(MaterialParams):
+    """Parameters of a drained triaxial case; defaults are the paper's."""
+
+    n_particles: int = Field(PAPER_PARTICLES, ge=100, le=200_000, description="Number of particles.",
+                             json_schema_extra=unit("1", "N"))
+    sample_size_m: list[Length] | None = Field(
+        None, min_length=3, max_length=3,
+        description="Specimen box [x, y, z], y axial. Left out: the paper's 2.9 × 5.8 × 2.9 m scaled "
+                    "with (n_particles/10000)^(1/3) and mean_radius_m/0.1, keeping the aspect ratio.",
+        json_schema_extra=unit("m"))
+    confining_pressure_kpa: float = Field(99.0, ge=1.0, le=10_000.0, description="Isotropic confinement σ3.",
+                                          json_schema_extra=unit("kPa", "σ3"))
+    target_porosity: float = Field(0.373, ge=0.3, le=0.5, description="Porosity aimed at during compaction.",
+                                   json_schema_extra=unit("1", "n"))
+    axial_strain_max: float = Field(0.2, ge=0.001, le=0.5, description="Axial strain at which shearing stops.",
+                                    json_schema_extra=unit("1", "ε_a"))
+    inertial_number: float = Field(1e-3, ge=1e-6, le=1e-2,
+                                   description="I = ε̇·d·√(ρ/p): sets the axial strain rate (quasi-static ≤ 1e-3).",
+                                   json_schema_extra=unit("1", "I"))
+
+    @model_validator(mode="after")
+    def _fill_box(self) -> "TriaxialParams":
+        if self.sample_size_m is None:
+            scale = (self.n_particles / PAPER_PARTICLES) ** (1 / 3) * self.mean_radius_m / PAPER_RADIUS_M
+            self.sample_size_m = [round(side * scale, 6) for side in PAPER_BOX_M]
+        return self
+
+
+TRIAXIAL = CaseKind(
+    name="triaxial",
+    title="Drained triaxial test",
+    params_model=TriaxialParams,
+    script="triaxial.py",
+    dimension="step",
+    coordinate="axial_strain",
+    outputs={
+        "axial_strain": Variable("1", "axial strain (compression positive)"),
+        "deviatoric_stress": Variable("Pa", "deviatoric stress q = σ1 − σ3"),
+        "volumetric_strain": Variable("1", "volumetric strain (dilation positive)"),
+        "mean_stress": Variable("Pa", "mean stress p = (σ1 + 2σ3)/3"),
+        "porosity": Variable("1", "porosity"),
+        "coordination_number": Variable("1", "mean coordination number"),
+        "inertial_number": Variable("1", "inertial number ε̇·d·√(ρ/p)"),
+        "unbalanced_force": Variable("1", "unbalanced force ratio"),
+    },
+    summary={
+        "peak_deviatoric_stress": Variable("Pa", "peak deviatoric stress"),
+        "axial_strain_at_peak": Variable("1", "axial strain at the peak"),
+    },
+    specimen_fields=("n_particles", "seed", "mean_radius_m", "radius_spread", "sample_size_m",
+                     "particle_density_kg_m3", "normal_modulus_mpa", "stiffness_ratio",
+                     "confining_pressure_kpa", "target_porosity", "damping"),
+    plots=("deviatoric_stress", "volumetric_strain"),
+)

@@ -1,0 +1,126 @@
+"""Cases and their attempts: the state machine the workers drive and the API reads.
+
+Every transition is a conditional UPDATE, so two workers can never both claim a case.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timedelta
+from typing import Any
+
+from sqlalchemy import func, select, update
+from sqlalchemy.orm import Session, selectinload
+
+from .models import FINISHED, Attempt, Case, Specimen, Study, utcnow
+from .studies import NotFound
+
+
+def get_case(*, session: Session, case_id: int, with_attempts: bool = False) -> Case:
+    query = select(Case).where(Case.id == case_id)
+    if with_attempts:
+        query = query.options(selectinload(Case.attempts))
+    case = session.scalar(query)
+    if case is None:
+        raise NotFound(f"no case {case_id}")
+    return case
+
+
+def list_cases(*, session: Session, study_id: int, offset: int = 0, limit: int = 1000) -> tuple[list[Case], int]:
+    total = session.scalar(select(func.count()).where(Case.study_id == study_id)) or 0
+    rows = session.scalars(select(Case).where(Case.study_id == study_id).order_by(Case.id)
+                           .offset(offset).limit(limit)).all()
+    return list(rows), total
+
+
+def claim_case(*, session: Session, case_id: int, worker: str) -> Attempt | None:
+    """Move a queued case to running and open an attempt; None when someone else has it."""
+    won = session.execute(update(Case).where(Case.id == case_id, Case.state == "queued")
+                          .values(state="running", progress=0.0, reason=None, updated_at=utcnow()))
+    if won.rowcount != 1:
+        return None
+    number = (session.scalar(select(func.max(Attempt.number)).where(Attempt.case_id == case_id)) or 0) + 1
+    attempt = Attempt(case_id=case_id, number=number, worker=worker)
+    session.add(attempt)
+    session.flush()
+    return attempt
+
+
+def record_progress(*, session: Session, case_id: int, attempt_id: int, progress: float,
+                    status: dict[str, Any]) -> str:
+    """Store progress and a heartbeat; returns the case's state (so a runner sees a cancel)."""
+    now = utcnow()
+    session.execute(update(Attempt).where(Attempt.id == attempt_id).values(heartbeat_at=now))
+    session.execute(update(Case).where(Case.id == case_id, Case.state == "running")
+                    .values(progress=max(0.0, min(1.0, progress)), status=status, updated_at=now))
+    return session.scalar(select(Case.state).where(Case.id == case_id)) or "cancelled"
+
+
+def finish_case(*, session: Session, case_id: int, attempt_id: int, outcome: str, reason: str | None = None,
+                result_path: str | None = None, checksum: str | None = None,
+                summary: dict[str, Any] | None = None) -> None:
+    """Close an attempt and the case with it (a case cancelled meanwhile stays cancelled)."""
+    now = utcnow()
+    session.execute(update(Attempt).where(Attempt.id == attempt_id)
+                    .values(outcome=outcome, reason=reason, ended_at=now, heartbeat_at=now))
+    values: dict[str, Any] = {"state": outcome, "reason": reason, "updated_at": now}
+    if outcome == "done":
+        values.update(progress=1.0, result_path=result_path, checksum=checksum, summary=summary or {})
+    session.execute(update(Case).where(Case.id == case_id, Case.state == "running").values(**values))
+    _invalidate_dataset(session, case_id)
+
+
+def requeue_case(*, session: Session, case_id: int, attempt_id: int, outcome: str, reason: str) -> None:
+    """Close an attempt that did not finish through no fault of the physics; the case waits again."""
+    now = utcnow()
+    session.execute(update(Attempt).where(Attempt.id == attempt_id)
+                    .values(outcome=outcome, reason=reason, ended_at=now))
+    session.execute(update(Case).where(Case.id == case_id, Case.state == "running")
+                    .values(state="queued", progress=0.0, updated_at=now))
+
+
+def infra_failures(*, session: Session, case_id: int) -> int:
+    return session.scalar(select(func.count()).where(Attempt.case_id == case_id, Attempt.outcome == "lost")) or 0
+
+
+def cancel(*, session: Session, study_id: int | None = None, case_id: int | None = None) -> list[int]:
+    """Cancel what has not finished; returns the ids of cases cancelled. Stored, so it survives restarts."""
+    query = select(Case.id).where(Case.state.not_in(FINISHED))
+    query = query.where(Case.study_id == study_id) if study_id is not None else query.where(Case.id == case_id)
+    ids = list(session.scalars(query))
+    if ids:
+        session.execute(update(Case).where(Case.id.in_(ids), Case.state.not_in(FINISHED))
+                        .values(state="cancelled", reason="cancelled by request", updated_at=utcnow()))
+    if study_id is not None:
+        session.execute(update(Study).where(Study.id == study_id).values(cancel_requested=True))
+    return ids
+
+
+def retry(*, session: Session, case_id: int) -> Case:
+    """Put a failed or cancelled case back in the queue (its next run is a new attempt)."""
+    case = get_case(session=session, case_id=case_id)
+    if case.state not in ("failed", "cancelled"):
+        raise ValueError(f"case {case_id} is {case.state}; only failed or cancelled cases can be retried")
+    case.state, case.progress, case.reason, case.status = "queued", 0.0, None, {}
+    specimen = session.get(Specimen, case.specimen_id) if case.specimen_id else None
+    if specimen is not None and specimen.state == "failed":
+        specimen.state, specimen.reason = "pending", None
+    session.flush()
+    return case
+
+
+def _invalidate_dataset(session: Session, case_id: int) -> None:
+    study_id = session.scalar(select(Case.study_id).where(Case.id == case_id))
+    session.execute(update(Study).where(Study.id == study_id).values(dataset_key=None))
+
+
+def stale_attempts(*, session: Session, older_than_s: float) -> list[Attempt]:
+    """Running attempts whose worker stopped beating."""
+    limit: datetime = utcnow() - timedelta(seconds=older_than_s)
+    return list(session.scalars(select(Attempt).where(Attempt.outcome == "running",
+                                                      Attempt.heartbeat_at < limit)))
+
+
+def queued_case_ids(*, session: Session) -> list[tuple[int, int, str | None]]:
+    """(case id, priority, specimen id) of every queued case, oldest first."""
+    return list(session.execute(select(Case.id, Case.priority, Case.specimen_id)
+                                .where(Case.state == "queued").order_by(Case.id)))

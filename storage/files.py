@@ -1,0 +1,96 @@
+"""Every byte grainlab writes to disk: paths (never from user input), atomic writes, checksums."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from core.config import get_settings
+
+
+class StorageError(Exception):
+    """Root of storage errors."""
+
+
+class WriteRefused(StorageError, OSError):
+    """The data directory refused a write (full, read-only, ...)."""
+
+
+def data_dir() -> Path:
+    return get_settings().data_dir
+
+
+def resolve(relative: str) -> Path:
+    """Absolute path of a stored relative path; refuses anything outside the data directory."""
+    root = data_dir().resolve()
+    path = (root / relative).resolve()
+    if root != path and root not in path.parents:
+        raise StorageError(f"path escapes the data directory: {relative}")
+    return path
+
+
+def case_result_path(case_id: int, attempt: int) -> str:
+    return f"results/case-{int(case_id):08d}/attempt-{int(attempt):03d}.nc"
+
+
+def specimen_path(specimen_id: str) -> str:
+    if not specimen_id.isalnum():
+        raise StorageError("bad specimen id")
+    return f"specimens/{specimen_id}.yade.gz"
+
+
+def study_dataset_path(study_id: int, key: str) -> str:
+    if not key.isalnum():
+        raise StorageError("bad dataset key")
+    return f"datasets/study-{int(study_id):08d}/dataset-{key}.nc"
+
+
+def work_dir(name: str) -> Path:
+    """A scratch folder for a child process (inputs, raw outputs, log)."""
+    path = data_dir() / "work" / name
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def atomic_write(relative: str, write: Callable[[Path], None]) -> str:
+    """Write a file through ``write(tmp_path)`` to a temporary name, fsync, then rename into place.
+
+    A reader sees the old file or the whole new one, never a part. Returns the sha256.
+    """
+    target = resolve(relative)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        os.close(fd)
+    except OSError as exc:
+        raise WriteRefused(f"cannot write under {relative}: {exc.strerror or exc}") from exc
+    tmp_path = Path(tmp)
+    try:
+        write(tmp_path)
+        with open(tmp_path, "rb+") as fh:
+            os.fsync(fh.fileno())
+        checksum = sha256(tmp_path)
+        os.replace(tmp_path, target)
+        dir_fd = os.open(target.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+        return checksum
+    except OSError as exc:
+        tmp_path.unlink(missing_ok=True)
+        raise WriteRefused(f"cannot write {relative}: {exc.strerror or exc}") from exc
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise

@@ -1,0 +1,121 @@
+"""Studies: creating them with their cases (reusing finished twins), listing, counting."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel
+from sqlalchemy import Integer, func, select
+from sqlalchemy.orm import Session
+
+from simulations import get_kind
+
+from .models import FINISHED, Case, Specimen, Study
+
+
+class NotFound(LookupError):
+    """No such study, case or specimen."""
+
+
+def create_study(*, session: Session, spec: dict[str, Any], kind_name: str, swept: list[str],
+                 cases: list[BaseModel], rerun: bool = False, priority: int = 0) -> Study:
+    """Store a study and its cases. A case whose identical twin is done is finished at once (cache hit)."""
+    kind = get_kind(kind_name)
+    study = Study(name=spec["name"], kind=kind_name, spec=spec, swept=swept, priority=priority)
+    session.add(study)
+    hashes = [kind.case_hash(p) for p in cases]
+    twins: dict[str, Case] = {}
+    if not rerun:
+        rows = session.scalars(select(Case).where(Case.hash.in_(set(hashes)), Case.state == "done",
+                                                  Case.cache_hit.is_(False)).order_by(Case.id))
+        for row in rows:
+            twins.setdefault(row.hash, row)
+    specimens: dict[str, Specimen] = {}
+    for params, case_hash in zip(cases, hashes):
+        values = params.model_dump(mode="json")
+        specimen_id = kind.specimen_hash(params)
+        if specimen_id not in specimens:
+            specimen = session.get(Specimen, specimen_id)
+            if specimen is None:
+                specimen = Specimen(id=specimen_id, kind=kind_name, params=values)
+                session.add(specimen)
+            elif specimen.state == "failed":
+                specimen.state, specimen.reason, specimen.params = "pending", None, values
+            specimens[specimen_id] = specimen
+        case = Case(study=study, kind=kind_name, hash=case_hash, params=values,
+                    point={name: values[name] for name in swept}, specimen_id=specimen_id,
+                    priority=priority)
+        twin = twins.get(case_hash)
+        if twin is not None:
+            case.state, case.progress, case.cache_hit, case.source_case_id = "done", 1.0, True, twin.id
+            case.summary, case.result_path, case.checksum = twin.summary, twin.result_path, twin.checksum
+        session.add(case)
+    session.flush()
+    return study
+
+
+def get_study(*, session: Session, study_id: int) -> Study:
+    study = session.get(Study, study_id)
+    if study is None:
+        raise NotFound(f"no study {study_id}")
+    return study
+
+
+def list_studies(*, session: Session, offset: int = 0, limit: int = 50, kind: str | None = None,
+                 state: str | None = None, name: str | None = None) -> tuple[list[Study], int]:
+    """Newest first, with the total matching count (for pagination)."""
+    query = select(Study)
+    if kind:
+        query = query.where(Study.kind == kind)
+    if name:
+        query = query.where(Study.name.contains(name))
+    if state:
+        query = query.where(Study.id.in_(_study_ids_in_state(state)))
+    total = session.scalar(select(func.count()).select_from(query.subquery())) or 0
+    rows = session.scalars(query.order_by(Study.id.desc()).offset(offset).limit(limit)).all()
+    return list(rows), total
+
+
+def _study_ids_in_state(state: str):
+    """A subquery of study ids whose aggregate state is ``state``."""
+    per = select(Case.study_id.label("sid"), func.count().label("n"),
+                 func.sum((Case.state == "done").cast(Integer)).label("done"),
+                 func.sum((Case.state == "failed").cast(Integer)).label("failed"),
+                 func.sum((Case.state == "cancelled").cast(Integer)).label("cancelled"),
+                 func.sum(Case.state.in_(("running", "preparing")).cast(Integer)).label("active"),
+                 ).group_by(Case.study_id).subquery()
+    cond = {
+        "done": per.c.done == per.c.n,
+        "failed": (per.c.failed > 0) & (per.c.done + per.c.failed + per.c.cancelled == per.c.n),
+        "cancelled": (per.c.cancelled > 0) & (per.c.failed == 0) & (per.c.done + per.c.cancelled == per.c.n),
+        "running": per.c.active > 0,
+        "queued": (per.c.active == 0) & (per.c.done + per.c.failed + per.c.cancelled < per.c.n),
+    }.get(state)
+    if cond is None:
+        return select(per.c.sid).where(False)
+    return select(per.c.sid).where(cond)
+
+
+def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str, Any]]:
+    """Per study: counts of cases by state and summed progress, in one query."""
+    rows = session.execute(select(Case.study_id, Case.state, func.count(), func.sum(Case.progress))
+                           .where(Case.study_id.in_(study_ids)).group_by(Case.study_id, Case.state))
+    out: dict[int, dict[str, Any]] = {sid: {"counts": {}, "progress_sum": 0.0, "total": 0} for sid in study_ids}
+    for sid, state, n, progress in rows:
+        entry = out[sid]
+        entry["counts"][state] = n
+        entry["total"] += n
+        entry["progress_sum"] += 1.0 * n if state in FINISHED else float(progress or 0.0)
+    return out
+
+
+def aggregate_state(counts: dict[str, int], total: int) -> str:
+    """One word for a study from the states of its cases."""
+    finished = sum(counts.get(s, 0) for s in FINISHED)
+    if total and counts.get("done", 0) == total:
+        return "done"
+    if counts.get("running", 0) or counts.get("preparing", 0):
+        return "running"
+    if total and finished == total:
+        return "failed" if counts.get("failed", 0) else "cancelled"
+    return "queued"

@@ -1,0 +1,84 @@
+"""Fixtures: real Redis, real databases (SQLite and PostgreSQL), a real stack."""
+
+from __future__ import annotations
+
+import os
+import uuid
+
+import pytest
+import redis
+from sqlalchemy import create_engine, text
+
+from tests.stack import PG_URL, REDIS_URL, TOKEN, Stack
+
+
+@pytest.fixture(scope="session")
+def redis_url() -> str:
+    client = redis.Redis.from_url(REDIS_URL, socket_timeout=2)
+    try:
+        client.ping()
+    except redis.RedisError as exc:  # `make test` starts one; say so rather than skip
+        pytest.fail(f"no Redis at {REDIS_URL} ({exc}); run the suite with `make test`")
+    return REDIS_URL
+
+
+def _pg_schema_url() -> str:
+    """A fresh schema in the local PostgreSQL `test` database, so runs never share tables."""
+    schema = f"gl_{uuid.uuid4().hex[:10]}"
+    engine = create_engine(PG_URL)
+    with engine.begin() as conn:
+        conn.execute(text(f'CREATE SCHEMA "{schema}"'))
+    engine.dispose()
+    return f"{PG_URL}?options=-csearch_path%3D{schema}"
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def database_url(request, tmp_path) -> str:
+    """Each storage test runs against both backends."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'grainlab.sqlite'}"
+    return _pg_schema_url()
+
+
+@pytest.fixture
+def settings_env(monkeypatch, tmp_path, database_url, redis_url):
+    """Point the in-process settings at a temporary data dir, a fresh database and a unique queue."""
+    from core.config import get_settings
+    from storage.db import reset_engine
+
+    monkeypatch.setenv("GRAINLAB_DATA_DIR", str(tmp_path / "var"))
+    monkeypatch.setenv("GRAINLAB_DATABASE_URL", database_url)
+    monkeypatch.setenv("GRAINLAB_REDIS_URL", redis_url)
+    monkeypatch.setenv("GRAINLAB_API_TOKEN", TOKEN)
+    monkeypatch.setenv("GRAINLAB_QUEUE", f"test-{uuid.uuid4().hex[:10]}")
+    get_settings.cache_clear()
+    reset_engine()
+    yield get_settings()
+    get_settings.cache_clear()
+    reset_engine()
+
+
+@pytest.fixture(scope="session")
+def stack(tmp_path_factory, redis_url):
+    """One live stack (worker + API, SQLite) shared by the end-to-end tests."""
+    s = Stack(data_dir=tmp_path_factory.mktemp("stack"))
+    s.start()
+    yield s
+    s.stop_all()
+
+
+@pytest.fixture(scope="session")
+def pg_stack(tmp_path_factory, redis_url):
+    """The same stack on PostgreSQL."""
+    s = Stack(data_dir=tmp_path_factory.mktemp("pgstack"), database_url=_pg_schema_url())
+    s.start()
+    yield s
+    s.stop_all()
+
+
+@pytest.fixture
+def auth() -> dict[str, str]:
+    return {"Authorization": f"Bearer {TOKEN}"}
+
+
+os.environ.setdefault("GRAINLAB_ENVIRONMENT", "test")

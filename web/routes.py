@@ -1,0 +1,41 @@
+"""Dashboard pages and static files (Plotly's JavaScript comes from the installed package)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.responses import FileResponse, HTMLResponse
+from fastapi.staticfiles import StaticFiles
+from fastapi.templating import Jinja2Templates
+
+HERE = Path(__file__).resolve().parent
+templates = Jinja2Templates(directory=HERE / "templates")
+
+
+def plotly_js() -> Path:
+    import plotly
+
+    return Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+
+
+def mount_dashboard(app: FastAPI) -> None:
+    app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
+
+    @app.get("/static-vendor/plotly.min.js", include_in_schema=False)
+    def plotly_bundle() -> FileResponse:
+        return FileResponse(plotly_js(), media_type="application/javascript",
+                            headers={"Cache-Control": "public, max-age=86400"})
+
+    @app.get("/", response_class=HTMLResponse, include_in_schema=False)
+    def studies_page(request: Request):
+        return templates.TemplateResponse(request, "studies.html", {"title": "Studies"})
+
+    @app.get("/studies/{study_id}", response_class=HTMLResponse, include_in_schema=False)
+    def study_page(request: Request, study_id: int):
+        return templates.TemplateResponse(request, "study.html", {"title": f"Study {study_id}",
+                                                                  "study_id": study_id})
+
+    @app.get("/cases/{case_id}", response_class=HTMLResponse, include_in_schema=False)
+    def case_page(request: Request, case_id: int):
+        return templates.TemplateResponse(request, "case.html", {"title": f"Case {case_id}", "case_id": case_id})

@@ -1,0 +1,64 @@
+"""Putting work on the queue, always after the database commit (the database is the record)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from storage import cases as case_store
+from storage import specimens as specimen_store
+from storage.db import session_scope
+
+
+def broker_priority(priority: int) -> int:
+    """Study priority 0..9 (9 first) to the Redis transport's 0..9 (0 first)."""
+    return 9 - max(0, min(9, int(priority)))
+
+
+def send_cases(items: Iterable[tuple[int, int]]) -> None:
+    from .tasks import run_case
+
+    for case_id, priority in items:
+        run_case.apply_async((case_id,), priority=broker_priority(priority))
+
+
+def send_specimen(specimen_id: str, priority: int = 0) -> None:
+    from .tasks import prepare_specimen
+
+    prepare_specimen.apply_async((specimen_id,), priority=broker_priority(priority))
+
+
+def dispatch_queued(case_ids: set[int] | None = None) -> int:
+    """Enqueue queued cases whose specimen is ready, and the preparation of pending specimens."""
+    runnable, to_prepare = [], {}
+    with session_scope() as session:
+        for case_id, priority, specimen_id in case_store.queued_case_ids(session=session):
+            if case_ids is not None and case_id not in case_ids:
+                continue
+            specimen = specimen_store.get_specimen(session=session, specimen_id=specimen_id) if specimen_id else None
+            if specimen is None or specimen.state == "ready":
+                runnable.append((case_id, priority))
+            elif specimen.state == "pending":
+                to_prepare[specimen_id] = max(priority, to_prepare.get(specimen_id, 0))
+    for specimen_id, priority in to_prepare.items():
+        send_specimen(specimen_id, priority)
+    send_cases(runnable)
+    return len(runnable) + len(to_prepare)
+
+
+def broker_is_idle() -> bool:
+    """True when no message waits in any priority level of the queue (so queued cases were lost)."""
+    import redis
+
+    from core.config import get_settings
+
+    from .app import app
+
+    queue = app.conf.task_default_queue
+    client = redis.Redis.from_url(get_settings().redis_url, socket_timeout=5)
+    try:
+        names = [queue] + [f"{queue}:{p}" for p in range(1, 10)]
+        return sum(client.llen(name) for name in names) == 0
+    except redis.RedisError:
+        return False
+    finally:
+        client.close()

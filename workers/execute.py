@@ -1,0 +1,224 @@
+"""What the tasks do: prepare a specimen, run a case, sweep up after lost workers.
+
+Each function takes an id, re-reads state from the database and returns early
+when there is nothing (left) to do, so a redelivered message is harmless.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+from typing import Any
+
+from core.config import get_settings
+from simulations import get_kind
+from simulations.runner import child_env, command, write_job
+from storage import cases as case_store
+from storage import files, results
+from storage import specimens as specimen_store
+from storage.db import session_scope
+from storage.studies import NotFound
+
+from . import dispatch
+from .child import ChildOutcome, run_child
+
+log = logging.getLogger("grainlab.worker")
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, out_dir: Path,
+            on_tick) -> ChildOutcome:
+    settings = get_settings()
+    kind = get_kind(kind_name)
+    job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir)
+    argv = command(kind=kind, job_path=job, threads=settings.yade_threads, launcher=settings.yade_command)
+    return run_child(argv, env=child_env(settings.yade_threads), log_path=out_dir / "yade.log",
+                     time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
+
+
+def _status(progress: dict[str, Any] | None, started: float) -> tuple[float, dict[str, Any]]:
+    if not progress:
+        return 0.0, {}
+    fraction = float(progress.get("fraction", 0.0))
+    elapsed = time.monotonic() - started
+    status = {k: progress[k] for k in ("iteration", "time", "phase") if k in progress}
+    if fraction > 0.01:
+        status["eta_s"] = round(elapsed * (1 - fraction) / fraction, 1)
+    status["elapsed_s"] = round(elapsed, 1)
+    return fraction, status
+
+
+def run_case(case_id: int) -> None:
+    """Run one queued case in a YADE child and store its result."""
+    with session_scope() as session:
+        try:
+            case = case_store.get_case(session=session, case_id=case_id)
+        except NotFound:
+            return
+        if case.state != "queued":
+            return
+        specimen = specimen_store.get_specimen(session=session, specimen_id=case.specimen_id)
+        if specimen is None or specimen.state != "ready":
+            need_prepare = specimen is not None and specimen.state == "pending"
+            attempt = None
+        else:
+            need_prepare = False
+            attempt = case_store.claim_case(session=session, case_id=case_id, worker=worker_name())
+        if attempt is None:
+            if need_prepare:
+                dispatch.send_specimen(case.specimen_id, case.priority)
+            return
+        kind_name, params, specimen_rel = case.kind, dict(case.params), specimen.path
+        attempt_id, number, case_hash = attempt.id, attempt.number, case.hash
+    out_dir = files.work_dir(f"case-{case_id:08d}-{number:03d}")
+    started = time.monotonic()
+
+    def on_tick(progress: dict[str, Any] | None) -> bool:
+        fraction, status = _status(progress, started)
+        with session_scope() as session:
+            state = case_store.record_progress(session=session, case_id=case_id, attempt_id=attempt_id,
+                                               progress=fraction, status=status)
+        return state == "running"
+
+    try:
+        outcome = _launch(kind_name, params, "run", files.resolve(specimen_rel), out_dir, on_tick)
+    except OSError as exc:
+        _finish(case_id, attempt_id, "failed", reason=f"could not start YADE: {exc}")
+        return
+    _keep_log(out_dir, f"results/case-{case_id:08d}/attempt-{number:03d}.log")
+    if outcome.cancelled:
+        _finish(case_id, attempt_id, "cancelled", reason="cancelled by request")
+    elif not outcome.ok:
+        _finish(case_id, attempt_id, "failed", reason=outcome.reason())
+    else:
+        _store_result(case_id, attempt_id, number, kind_name, params, case_hash, out_dir)
+    shutil.rmtree(out_dir, ignore_errors=True)
+
+
+def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, params: dict[str, Any],
+                  case_hash: str, out_dir: Path) -> None:
+    try:
+        arrays, meta = results.read_child_outputs(out_dir)
+        attrs = dict(meta.get("attrs", {}))
+        attrs["warnings"] = list(meta.get("warnings", []))
+        ds = results.build_case_dataset(kind_name=kind_name, arrays=arrays, attrs=attrs, params=params,
+                                        case_hash=case_hash,
+                                        provenance={"yade_version": meta.get("yade_version", "unknown")})
+        relative = files.case_result_path(case_id, number)
+        checksum = results.write_dataset(relative, ds)
+    except files.WriteRefused as exc:
+        _finish(case_id, attempt_id, "failed", reason=f"result not stored: {exc}")
+        return
+    except (OSError, ValueError, KeyError) as exc:
+        _finish(case_id, attempt_id, "failed", reason=f"the simulation's output is unusable: {exc}")
+        return
+    summary = {k: _scalar(v) for k, v in attrs.items() if _scalar(v) is not None}
+    _finish(case_id, attempt_id, "done", result_path=relative, checksum=checksum, summary=summary)
+
+
+def _scalar(value: Any):
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)) and value == value and abs(value) != float("inf"):
+        return value
+    if isinstance(value, str) and len(value) < 500:
+        return value
+    if isinstance(value, list) and all(isinstance(v, str) for v in value):
+        return value
+    return None
+
+
+def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
+    with session_scope() as session:
+        case_store.finish_case(session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, **kwargs)
+    log.info("case %s %s %s", case_id, outcome, kwargs.get("reason") or "")
+
+
+def _keep_log(out_dir: Path, relative: str) -> None:
+    src = out_dir / "yade.log"
+    if src.exists():
+        try:
+            files.atomic_write(relative, lambda tmp: shutil.copyfile(src, tmp))
+        except files.WriteRefused:
+            log.warning("could not keep the log of %s", relative)
+
+
+def prepare_specimen(specimen_id: str) -> None:
+    """Prepare a pending specimen once, store it, then queue the cases waiting on it."""
+    settings = get_settings()
+    with session_scope() as session:
+        specimen = specimen_store.get_specimen(session=session, specimen_id=specimen_id)
+        if specimen is None:
+            return
+        if specimen.state == "ready":
+            won = False
+        else:
+            won = specimen_store.claim_specimen(session=session, specimen_id=specimen_id, worker=worker_name(),
+                                                stale_after_s=settings.stale_after_s)
+        kind_name, params = specimen.kind, dict(specimen.params)
+    if not won:
+        dispatch.dispatch_queued()
+        return
+    out_dir = files.work_dir(f"specimen-{specimen_id}")
+    target = out_dir / "specimen.yade.gz"
+    target.unlink(missing_ok=True)
+
+    def on_tick(_progress: dict[str, Any] | None) -> bool:
+        with session_scope() as session:
+            specimen_store.beat_specimen(session=session, specimen_id=specimen_id)
+        return True
+
+    try:
+        outcome = _launch(kind_name, params, "prepare", target, out_dir, on_tick)
+    except OSError as exc:
+        outcome = ChildOutcome(returncode=None, tail=f"could not start YADE: {exc}")
+    ok, reason, relative, checksum, info = outcome.ok and target.exists(), None, None, None, {}
+    if ok:
+        relative = files.specimen_path(specimen_id)
+        try:
+            checksum = files.atomic_write(relative, lambda tmp: shutil.copyfile(target, tmp))
+            info = _read_json(out_dir / "specimen.json")
+        except files.WriteRefused as exc:
+            ok, reason = False, f"specimen not stored: {exc}"
+    else:
+        reason = outcome.reason() if not outcome.ok else "YADE did not write the specimen"
+    with session_scope() as session:
+        specimen_store.finish_specimen(session=session, specimen_id=specimen_id, ok=ok, path=relative,
+                                       checksum=checksum, info=info, reason=reason)
+    shutil.rmtree(out_dir, ignore_errors=True)
+    dispatch.dispatch_queued()
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    import json
+
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def sweep() -> None:
+    """Return to the queue what lost workers left running; re-send what the broker lost."""
+    settings = get_settings()
+    with session_scope() as session:
+        for attempt in case_store.stale_attempts(session=session, older_than_s=settings.stale_after_s):
+            lost = case_store.infra_failures(session=session, case_id=attempt.case_id)
+            reason = f"worker {attempt.worker} stopped beating"
+            if lost < settings.max_infra_retries:
+                case_store.requeue_case(session=session, case_id=attempt.case_id, attempt_id=attempt.id,
+                                        outcome="lost", reason=reason)
+            else:
+                case_store.finish_case(session=session, case_id=attempt.case_id, attempt_id=attempt.id,
+                                       outcome="failed", reason=f"{reason}; lost {lost + 1} times, not retried")
+        specimen_store.reset_stale(session=session, older_than_s=settings.stale_after_s)
+    if dispatch.broker_is_idle():
+        dispatch.dispatch_queued()
+

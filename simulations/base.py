@@ -39,7 +39,8 @@ class MaterialParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    seed: int = Field(1, ge=0, le=2**31 - 1, description="Random seed of the particle generation.")
+    seed: int = Field(1, ge=0, le=2**31 - 1, description="Random seed of the particle generation.",
+                      json_schema_extra=unit("1"))
     mean_radius_m: float = Field(0.1, ge=1e-4, le=10.0, description="Mean particle radius.",
                                  json_schema_extra=unit("m", "R_m"))
     radius_spread: float = Field(0.25, ge=0.0, le=0.6,

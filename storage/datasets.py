@@ -83,8 +83,12 @@ def combine(*, study: Study, cases: list[Case]):
             piece = piece.assign_coords({name: ("case", [case.point[name]])})
         pieces.append(piece)
     combined = xr.concat(pieces, dim="case")
-    if swept:
+    unique = len({tuple(str(c.point[n]) for n in swept) for c in cases}) == len(cases)
+    if len(swept) == 1 and unique:
+        combined = combined.swap_dims(case=swept[0]).drop_vars("case").sortby(swept[0])
+    elif swept and unique:
         combined = combined.set_index(case=swept).unstack("case")
+    # otherwise (repeated points) the cases stay along "case", the swept values as its coordinates
     combined.attrs.update({"kind": study.kind, "study_id": study.id, "study_name": study.name,
                            "swept_parameters": ", ".join(swept), "n_cases": len(cases),
                            "Conventions": "CF-1.8"})

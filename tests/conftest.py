@@ -53,9 +53,18 @@ def settings_env(monkeypatch, tmp_path, database_url, redis_url):
     monkeypatch.setenv("GRAINLAB_QUEUE", f"test-{uuid.uuid4().hex[:10]}")
     get_settings.cache_clear()
     reset_engine()
-    yield get_settings()
+    settings = get_settings()
+    yield settings
     get_settings.cache_clear()
     reset_engine()
+    _drop_queue(settings.queue)
+
+
+def _drop_queue(queue: str) -> None:
+    """Delete a test queue's messages (nobody consumes an in-process test's queue)."""
+    client = redis.Redis.from_url(REDIS_URL)
+    client.delete(queue, *[f"{queue}:{p}" for p in range(1, 10)])
+    client.close()
 
 
 @pytest.fixture(scope="session")
@@ -65,6 +74,7 @@ def stack(tmp_path_factory, redis_url):
     s.start()
     yield s
     s.stop_all()
+    _drop_queue(s.queue)
 
 
 @pytest.fixture(scope="session")
@@ -74,6 +84,7 @@ def pg_stack(tmp_path_factory, redis_url):
     s.start()
     yield s
     s.stop_all()
+    _drop_queue(s.queue)
 
 
 @pytest.fixture

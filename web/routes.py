@@ -20,6 +20,9 @@ def plotly_js() -> Path:
 
 
 def mount_dashboard(app: FastAPI) -> None:
+    from .api_extra import router as extra
+
+    app.include_router(extra)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
 
     @app.get("/static-vendor/plotly.min.js", include_in_schema=False)
@@ -27,15 +30,21 @@ def mount_dashboard(app: FastAPI) -> None:
         return FileResponse(plotly_js(), media_type="application/javascript",
                             headers={"Cache-Control": "public, max-age=86400"})
 
+    def page(request: Request, template: str, title: str, nav: str, **context):
+        return templates.TemplateResponse(request, template, {"title": title, "nav": nav, **context})
+
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def studies_page(request: Request):
-        return templates.TemplateResponse(request, "studies.html", {"title": "Studies"})
+        return page(request, "studies.html", "Studies", "studies")
+
+    @app.get("/new", response_class=HTMLResponse, include_in_schema=False)
+    def new_study_page(request: Request):
+        return page(request, "new.html", "New study", "new")
 
     @app.get("/studies/{study_id}", response_class=HTMLResponse, include_in_schema=False)
     def study_page(request: Request, study_id: int):
-        return templates.TemplateResponse(request, "study.html", {"title": f"Study {study_id}",
-                                                                  "study_id": study_id})
+        return page(request, "study.html", f"Study {study_id}", "studies", study_id=study_id)
 
     @app.get("/cases/{case_id}", response_class=HTMLResponse, include_in_schema=False)
     def case_page(request: Request, case_id: int):
-        return templates.TemplateResponse(request, "case.html", {"title": f"Case {case_id}", "case_id": case_id})
+        return page(request, "case.html", f"Case {case_id}", "studies", case_id=case_id)

@@ -1,39 +1,97 @@
 "use strict";
-// Case page: every recorded variable plotted, parameters, attempts and the log tail.
+// Case page: every recorded variable plotted, parameters, summary, specimen, provenance, attempts, log tail.
 const caseId = document.getElementById("case").dataset.caseId;
+const FINISHED = ["done", "failed", "cancelled"];
+const SCALE = { Pa: [1e-3, "kPa"], N: [1e-3, "kN"], J: [1e-3, "kJ"] };
+let kinds = null, plotted = false;
 
-async function load() {
-  const [c, kinds] = await Promise.all([grainlab.get(`/api/cases/${caseId}`), grainlab.get("/api/kinds")]);
-  const kind = kinds[c.kind];
-  document.getElementById("case-title").textContent = `Case ${c.id} of study ${c.study_id} (${c.kind})`;
-  grainlab.stateBadge(document.getElementById("case-state"), c.state);
-  document.getElementById("case-progress").value = c.progress;
-  const rows = Object.entries(c.params).map(([k, v]) => grainlab.el("tr", {}, grainlab.el("th", {}, k), grainlab.el("td", {}, JSON.stringify(v))));
-  rows.push(grainlab.el("tr", {}, grainlab.el("th", {}, "hash"), grainlab.el("td", {}, c.hash)));
-  rows.push(grainlab.el("tr", {}, grainlab.el("th", {}, "specimen"), grainlab.el("td", {}, c.specimen || "")));
-  for (const [k, v] of Object.entries(c.summary)) rows.push(grainlab.el("tr", {}, grainlab.el("th", {}, k), grainlab.el("td", {}, grainlab.fmt(v))));
-  document.querySelector("#case-params tbody").replaceChildren(...rows);
-  document.querySelector("#case-attempts tbody").replaceChildren(...c.attempts.map((a) => grainlab.el("tr", {},
-    ...[a.number, a.worker || "", a.started_at, a.ended_at || "", a.outcome, a.reason || ""].map((v) => grainlab.el("td", {}, v)))));
-  document.getElementById("case-log").textContent = await (await fetch(`/api/cases/${caseId}/log?lines=80`)).text();
-  if (c.state !== "done") return c;
-  const data = await grainlab.get(`/api/cases/${caseId}/curves`);
+function rows(tbody, entries) {
+  document.querySelector(tbody).replaceChildren(...entries.map(([k, v]) =>
+    grainlab.el("tr", {}, grainlab.el("th", { scope: "row" }, k), grainlab.el("td", {}, v))));
+}
+function scaled(units) { const [f, u] = SCALE[units] || [1, units]; return { f, u: u && u !== "1" ? u : "-" }; }
+
+async function plots(kind) {
+  const data = await grainlab.get(`/api/cases/${caseId}/curves?max_points=1000`);
   const box = document.getElementById("case-plots");
   box.replaceChildren();
-  const x = data.variables[kind.coordinate];
-  for (const [name, v] of Object.entries(data.variables)) {
-    if (name === kind.coordinate) continue;
-    const div = grainlab.el("div", { class: "plot", id: `plot-${name}` });
+  const coord = kind.coordinate, x = data.variables[coord], sx = scaled(x.units);
+  const order = [...kind.plots, ...Object.keys(data.variables).filter((n) => !kind.plots.includes(n))];
+  for (const name of order) {
+    const v = data.variables[name];
+    if (!v || name === coord) continue;
+    const sy = scaled(v.units);
+    const div = grainlab.el("div", { class: "plot", id: `plot-${name}`, role: "img", "aria-label": `${name} against ${coord}` });
     box.append(div);
-    Plotly.newPlot(div, [{ x: x.values, y: v.values, mode: "lines", name }], {
-      title: { text: v.long_name }, margin: { t: 40, r: 10 },
-      xaxis: { title: { text: `${kind.coordinate} [${x.units}]` } }, yaxis: { title: { text: `${name} [${v.units}]` } },
-    }, { responsive: true, displaylogo: false });
+    Plotly.newPlot(div, [{ x: x.values.map((a) => (a === null ? null : a * sx.f)), y: v.values.map((a) => (a === null ? null : a * sy.f)),
+      mode: "lines", type: "scatter", name, line: { color: "#1f77b4" } }], grainlab.layout({
+      title: { text: v.long_name, font: { size: 14 } }, showlegend: false,
+      xaxis: { title: { text: `${coord.replaceAll("_", " ")} [${sx.u}]` } }, yaxis: { title: { text: `${name.replaceAll("_", " ")} [${sy.u}]` } },
+    }), grainlab.plotConfig);
   }
+  const skip = (k) => k.startsWith("param_") || k === "case_params" || k in kind.summary;
+  rows("#case-provenance tbody", Object.entries(data.attrs).filter(([k]) => !skip(k)).map(([k, v]) => [k, grainlab.fmt(v)]));
+}
+
+async function specimen(id) {
+  if (!id) { rows("#case-specimen tbody", [["specimen", "none"]]); return; }
+  try {
+    const s = await grainlab.get(`/api/specimens/${encodeURIComponent(id)}`);
+    const info = Object.entries(s.info || {}).map(([k, v]) => [k, grainlab.fmt(typeof v === "object" ? JSON.stringify(v) : v)]);
+    rows("#case-specimen tbody", [["id", s.id], ["state", s.state], ["prepared by", s.worker || ""], ...(s.reason ? [["reason", s.reason]] : []), ...info]);
+  } catch (e) {
+    rows("#case-specimen tbody", [["id", id]]);
+  }
+}
+
+async function load() {
+  const c = await grainlab.get(`/api/cases/${caseId}`);
+  const kind = kinds[c.kind];
+  document.getElementById("case-title").textContent = `Case ${c.id} · ${c.kind}`;
+  const link = document.getElementById("study-link");
+  link.href = `/studies/${c.study_id}`; link.textContent = `← Study ${c.study_id}`;
+  grainlab.stateBadge(document.getElementById("case-state"), c.state);
+  document.getElementById("case-progress").value = c.progress;
+  const st = c.status || {};
+  document.getElementById("case-status").textContent = [`${Math.round(100 * c.progress)} %`, st.phase, st.eta_s ? `about ${Math.round(st.eta_s)} s left` : "",
+    c.cache_hit ? `result reused from case ${c.source_case_id}` : ""].filter(Boolean).join(" · ");
+  const reason = document.getElementById("case-reason");
+  reason.hidden = !c.reason; reason.textContent = c.reason ? `Reason: ${c.reason}` : "";
+  document.getElementById("result-link").hidden = c.state !== "done";
+  document.getElementById("cancel-case").hidden = FINISHED.includes(c.state);
+  document.getElementById("retry-case").hidden = !["failed", "cancelled"].includes(c.state);
+  rows("#case-params tbody", [...Object.entries(c.params).map(([k, v]) => [grainlab.paramLabel(k, kind.params), grainlab.fmt(v)]),
+    ["swept", Object.entries(c.point).map(([k, v]) => `${k}=${grainlab.fmt(v)}`).join(", ") || "none"], ["hash", c.hash]]);
+  rows("#case-summary tbody", Object.entries(c.summary).map(([k, v]) => {
+    const meta = kind.summary[k], s = scaled(meta ? meta.units : "");
+    return [`${k} [${s.u}]`, grainlab.fmt(typeof v === "number" ? v * s.f : v)];
+  }));
+  document.querySelector("#case-attempts tbody").replaceChildren(...(c.attempts.length ? c.attempts.map((a) => grainlab.el("tr", {},
+    ...[a.number, a.worker || "", new Date(a.started_at).toLocaleString(), a.ended_at ? new Date(a.ended_at).toLocaleString() : "", a.outcome, a.reason || ""]
+      .map((v) => grainlab.el("td", {}, v)))) : [grainlab.el("tr", {}, grainlab.el("td", { colspan: "6", class: "muted" }, c.cache_hit ? "none: the result was reused" : "none yet"))]));
+  const log = await fetch(`/api/cases/${caseId}/log?lines=120`);
+  const pre = document.getElementById("case-log");
+  pre.textContent = log.ok ? (await log.text()) || "(empty)" : `(log unavailable: ${log.status})`;
+  pre.scrollTop = pre.scrollHeight;
+  await specimen(c.specimen);
+  if (c.state === "done" && !plotted) { await plots(kind); plotted = true; }
+  document.body.dataset.ready = "1";
   return c;
 }
 
-document.addEventListener("DOMContentLoaded", async () => {
+async function act(method, path, what) {
+  const r = await grainlab.write(method, path);
+  if (r.ok) grainlab.toast(`${what}.`); else if (!r.cancelled) grainlab.toast(`${what} failed: ${grainlab.errorText(r.body)}`);
+  poll();
+}
+async function poll() {
   const c = await load();
-  if (!["done", "failed", "cancelled"].includes(c.state)) setTimeout(() => location.reload(), 5000);
+  if (!FINISHED.includes(c.state)) setTimeout(poll, 2000);
+}
+
+document.addEventListener("DOMContentLoaded", async () => {
+  kinds = await grainlab.get("/api/kinds");
+  document.getElementById("cancel-case").addEventListener("click", () => act("POST", `/api/cases/${caseId}/cancel`, "Case cancelled"));
+  document.getElementById("retry-case").addEventListener("click", () => act("POST", `/api/cases/${caseId}/retry`, "Case queued again"));
+  poll();
 });

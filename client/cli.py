@@ -1,0 +1,376 @@
+"""The ``grainlab`` command: submit, follow and fetch parameter studies from a shell."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .api import DEFAULT_TOKEN, DEFAULT_URL, ApiError, Client, GrainlabError, ServerError, StudyFailed, WaitTimeout
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_SERVER, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+
+EPILOG = """\
+exit codes:
+  0  success (for submit --wait / wait: every case done)
+  1  a waited-for study ended failed or cancelled
+  2  usage or validation error (bad arguments, invalid study file, any 4xx from the API)
+  3  connection or server error (API unreachable or 5xx, after retries)
+  4  wait --timeout expired before the study finished
+
+environment:
+  GRAINLAB_URL        API address (default http://127.0.0.1:8000)
+  GRAINLAB_API_TOKEN  bearer token for writes (default dev-token, the dev server's)
+
+examples:
+  grainlab validate studies/paper-triaxial.yaml
+  grainlab submit studies/demo-triaxial.yaml --wait
+  grainlab status            # recent studies;  grainlab status 3   # one study's cases
+  grainlab fetch 3 -o demo.nc && python -c "import xarray; print(xarray.open_dataset('demo.nc'))"
+"""
+
+
+# -- output helpers -------------------------------------------------------------------------------
+
+def _print_json(obj: Any) -> None:
+    print(json.dumps(obj, indent=2, default=str))
+
+
+def _err(msg: str) -> None:
+    print(f"grainlab: {msg}", file=sys.stderr)
+
+
+def _table(rows: list[list[Any]], header: list[str]) -> str:
+    text = [[str(c) for c in header]] + [["" if c is None else str(c) for c in row] for row in rows]
+    widths = [max(len(r[i]) for r in text) for i in range(len(header))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in text]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _num(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _counts(study: dict) -> str:
+    return " ".join(f"{k}={v}" for k, v in sorted((study.get("counts") or {}).items()) if v)
+
+
+# -- offline validation ---------------------------------------------------------------------------
+
+def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a study file (YAML or JSON) into a dict; ValueError if it is not one."""
+    import yaml
+
+    p = Path(path)
+    text = p.read_text(encoding="utf-8")
+    try:
+        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (ValueError, yaml.YAMLError) as exc:
+        raise ValueError(f"{p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'YAML'}: "
+                         f"{str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{p}: a study spec is a mapping with name, kind, base and sweep")
+    return data
+
+
+def _param_name(loc: Sequence[Any]) -> str | None:
+    if len(loc) >= 2 and loc[0] == "base":
+        return str(loc[1])
+    if len(loc) >= 3 and loc[0] == "sweep" and loc[1] in ("grid", "zip"):
+        return str(loc[2])
+    if len(loc) >= 4 and loc[0] == "sweep" and loc[1] == "cases":
+        return str(loc[3])
+    return None
+
+
+def validate_spec(data: dict[str, Any]) -> tuple[Any, list[Any], list[dict[str, Any]]]:
+    """Check a spec with the API's own models: (spec, cases, []) or (None, [], field errors)."""
+    from pydantic import ValidationError
+
+    from simulations import KINDS
+    from simulations.base import allowed
+    from simulations.study import StudySpec, expand
+
+    try:
+        spec = StudySpec.model_validate(data)
+        return spec, expand(spec), []
+    except ValidationError as exc:
+        kind = data.get("kind")
+        model = KINDS[kind].params_model if isinstance(kind, str) and kind in KINDS else None
+        errors = []
+        for err in exc.errors():
+            loc = list(err.get("loc", ()))
+            entry: dict[str, Any] = {"loc": loc, "msg": err.get("msg", ""), "type": err.get("type", "")}
+            name = _param_name(loc)
+            if model is not None and name is not None:
+                entry["allowed"] = allowed(model, name)
+            elif loc and loc[0] in StudySpec.model_fields:
+                entry["allowed"] = allowed(StudySpec, str(loc[0]))
+            errors.append(entry)
+        return None, [], errors
+
+
+def _format_errors(errors: list[dict[str, Any]]) -> str:
+    lines = []
+    for err in errors:
+        where = ".".join(str(p) for p in err.get("loc") or []) or "(spec)"
+        msg = err.get("msg", "")
+        if err.get("allowed") and "allowed" not in msg:
+            msg += f" (allowed: {err['allowed']})"
+        lines.append(f"  {where}: {msg}")
+    return "\n".join(lines)
+
+
+# -- commands -------------------------------------------------------------------------------------
+
+def _client(args: argparse.Namespace) -> Client:
+    return Client(args.url, args.token, retries=args.retries)
+
+
+def _follow(client: Client, ids: list[int], args: argparse.Namespace) -> dict[int, dict]:
+    bar = sys.stderr.isatty() and not args.quiet
+
+    def report(study: dict) -> None:
+        if not bar and not args.quiet:
+            print(f"study {study['id']}: {study['state']} {study['progress']:.0%} ({_counts(study)})",
+                  file=sys.stderr, flush=True)
+
+    return client.follow(ids, progress=bar, interval=args.interval, timeout=args.timeout, on_update=report)
+
+
+def _finish(client: Client, studies: dict[int, dict], args: argparse.Namespace, single: bool) -> int:
+    code = EXIT_OK
+    out = []
+    for sid, study in studies.items():
+        entry = dict(study)
+        if study["state"] != "done":
+            code = EXIT_FAILED
+            failure = StudyFailed(study, client.failures(sid))
+            entry["failures"] = failure.failures
+            if not args.json:
+                _err(str(failure))
+        elif not args.json:
+            print(f"study {sid} done: {study['total']} case(s).  Fetch: grainlab fetch {sid} -o study-{sid}.nc")
+        out.append(entry)
+    if args.json:
+        _print_json(out[0] if single else out)
+    return code
+
+
+def cmd_submit(args: argparse.Namespace) -> int:
+    if not Path(args.file).is_file():
+        _err(f"no such file: {args.file}")
+        return EXIT_USAGE
+    with _client(args) as client:
+        study = client.submit(args.file)
+        if not args.json or not args.wait:
+            if args.json:
+                _print_json(study)
+            else:
+                hits = sum(1 for c in study.get("cases", []) if c.get("cache_hit"))
+                print(f"submitted study {study['id']} '{study['name']}': {study['total']} case(s)"
+                      f"{f', {hits} reused from earlier runs' if hits else ''}; state {study['state']}")
+        if not args.wait:
+            return EXIT_OK
+        return _finish(client, _follow(client, [study["id"]], args), args, single=True)
+
+
+def cmd_wait(args: argparse.Namespace) -> int:
+    with _client(args) as client:
+        return _finish(client, _follow(client, args.ids, args), args, single=len(args.ids) == 1)
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    with _client(args) as client:
+        if args.id is None:
+            studies = client.studies(limit=args.limit)
+            if args.json:
+                _print_json(studies)
+                return EXIT_OK
+            rows = [[s["id"], s["name"], s["kind"], s["state"], f"{s['progress']:.0%}",
+                     f"{(s.get('counts') or {}).get('done', 0)}/{s['total']}", ",".join(s.get("swept") or []),
+                     str(s.get("created_at", ""))[:19].replace("T", " ")] for s in studies]
+            print(_table(rows, ["ID", "NAME", "KIND", "STATE", "PROGRESS", "DONE", "SWEPT", "CREATED"])
+                  if rows else "no studies yet")
+            return EXIT_OK
+        study = client.study(args.id)
+        cases = client.cases(args.id)
+        if args.json:
+            _print_json({**study, "cases": cases})
+            return EXIT_OK
+        print(f"study {study['id']} '{study['name']}' ({study['kind']}): {study['state']}, "
+              f"{study['progress']:.0%}, {_counts(study)}")
+        swept = list(study.get("swept") or [])
+        summary_keys = sorted({k for c in cases for k, v in (c.get("summary") or {}).items()
+                               if isinstance(v, (int, float))})[:3]
+        rows = []
+        for c in cases:
+            reason = (c.get("reason") or "").replace("\n", " ")
+            rows.append([c["id"], c["state"], f"{c['progress']:.0%}"]
+                        + [_num((c.get("point") or {}).get(n, c["params"].get(n))) for n in swept]
+                        + [_num(c["summary"][k]) if k in (c.get("summary") or {}) else "" for k in summary_keys]
+                        + ["yes" if c.get("cache_hit") else "", reason[:60]])
+        print(_table(rows, ["CASE", "STATE", "PROGRESS", *swept, *summary_keys, "CACHED", "REASON"]))
+        return EXIT_OK
+
+
+def cmd_fetch(args: argparse.Namespace) -> int:
+    out = args.output or (f"case-{args.id}.nc" if args.case else f"study-{args.id}.nc")
+    with _client(args) as client:
+        path = client.download_case(args.id, out) if args.case else client.download_dataset(args.id, out)
+    size = path.stat().st_size
+    if args.json:
+        _print_json({"path": str(path), "bytes": size, "case" if args.case else "study": args.id})
+    else:
+        print(f"wrote {path} ({size / 1e6:.2f} MB)")
+    return EXIT_OK
+
+
+def cmd_cancel(args: argparse.Namespace) -> int:
+    with _client(args) as client:
+        cancelled = client.cancel(args.id)
+    if args.json:
+        _print_json({"study": args.id, "cancelled": cancelled})
+    else:
+        print(f"study {args.id}: cancelled {len(cancelled)} case(s)"
+              + (f": {', '.join(map(str, cancelled))}" if cancelled else ""))
+    return EXIT_OK
+
+
+def cmd_retry(args: argparse.Namespace) -> int:
+    with _client(args) as client:
+        case = client.retry(args.case_id)
+    if args.json:
+        _print_json(case)
+    else:
+        print(f"case {case['id']} (study {case['study_id']}): {case['state']}, attempt {len(case['attempts']) + 1}")
+    return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    try:
+        data = load_spec(args.file)
+    except (OSError, ValueError) as exc:
+        if args.json:
+            _print_json({"ok": False, "file": args.file, "errors": [{"loc": [], "msg": str(exc), "type": "file"}]})
+        else:
+            _err(str(exc))
+        return EXIT_USAGE
+    spec, cases, errors = validate_spec(data)
+    if errors:
+        if args.json:
+            _print_json({"ok": False, "file": args.file, "errors": errors})
+        else:
+            _err(f"{args.file} is not a valid study:\n{_format_errors(errors)}")
+        return EXIT_USAGE
+    swept = spec.swept()
+    if args.json:
+        _print_json({"ok": True, "file": args.file, "name": spec.name, "kind": spec.kind, "n_cases": len(cases),
+                     "swept": swept})
+    else:
+        print(f"{args.file}: valid {spec.kind} study '{spec.name}', {len(cases)} case(s)"
+              + (f", swept: {', '.join(swept)}" if swept else ""))
+    return EXIT_OK
+
+
+# -- parser ---------------------------------------------------------------------------------------
+
+def _globals(parser: argparse.ArgumentParser, suppress: bool) -> None:
+    def default(value: Any) -> Any:
+        return argparse.SUPPRESS if suppress else value
+
+    g = parser.add_argument_group("connection and output")
+    g.add_argument("--url", default=default(os.environ.get("GRAINLAB_URL", DEFAULT_URL)),
+                   help="API address (env GRAINLAB_URL; default %s)" % DEFAULT_URL)
+    g.add_argument("--token", default=default(os.environ.get("GRAINLAB_API_TOKEN", DEFAULT_TOKEN)),
+                   help="bearer token (env GRAINLAB_API_TOKEN; default the dev server's)")
+    g.add_argument("--json", action="store_true", default=default(False), help="machine-readable output on stdout")
+    g.add_argument("--quiet", "-q", action="store_true", default=default(False), help="no progress output")
+    g.add_argument("--retries", type=int, default=default(5),
+                   help="retries on connection errors and 5xx, with exponential backoff (default 5)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="grainlab", description="Run and fetch grainlab DEM parameter studies.",
+                                     epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _globals(parser, suppress=False)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    def command(name: str, help_: str, func) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_, description=help_, epilog=EPILOG,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        _globals(p, suppress=True)
+        p.set_defaults(func=func)
+        return p
+
+    def waiting(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--interval", type=float, default=1.0, help="seconds between polls (default 1)")
+        p.add_argument("--timeout", type=float, default=None, help="give up after this many seconds (exit 4)")
+
+    p = command("submit", "submit a study file (YAML or JSON)", cmd_submit)
+    p.add_argument("file", help="study file, e.g. studies/demo-triaxial.yaml")
+    p.add_argument("--wait", action="store_true", help="follow it to the end with a progress bar")
+    waiting(p)
+
+    p = command("status", "list recent studies, or one study's cases", cmd_status)
+    p.add_argument("id", nargs="?", type=int, help="a study id (left out: recent studies)")
+    p.add_argument("--limit", type=int, default=20, help="how many studies to list (default 20)")
+
+    p = command("wait", "follow studies to the end with a live progress bar each", cmd_wait)
+    p.add_argument("ids", nargs="+", type=int, metavar="ID", help="study id(s)")
+    waiting(p)
+
+    p = command("fetch", "download a study's combined netCDF dataset (or a case's with --case)", cmd_fetch)
+    p.add_argument("id", type=int, help="study id (case id with --case)")
+    p.add_argument("-o", "--output", help="output file (default study-ID.nc / case-ID.nc)")
+    p.add_argument("--case", action="store_true", help="ID is a case: fetch its result file")
+
+    p = command("cancel", "cancel every unfinished case of a study", cmd_cancel)
+    p.add_argument("id", type=int, help="study id")
+
+    p = command("retry", "run a failed or cancelled case again", cmd_retry)
+    p.add_argument("case_id", type=int, help="case id")
+
+    p = command("validate", "check a study file offline and print its number of cases", cmd_validate)
+    p.add_argument("file", help="study file (YAML or JSON)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``grainlab`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ApiError as exc:
+        if args.json:
+            _print_json({"error": "api", "status": exc.status, "detail": exc.detail})
+        _err(str(exc))
+        return EXIT_USAGE
+    except ServerError as exc:
+        if args.json:
+            _print_json({"error": "server", "status": exc.status, "message": str(exc)})
+        _err(str(exc))
+        return EXIT_SERVER
+    except WaitTimeout as exc:
+        _err(str(exc))
+        return EXIT_TIMEOUT
+    except StudyFailed as exc:
+        _err(str(exc))
+        return EXIT_FAILED
+    except GrainlabError as exc:
+        _err(str(exc))
+        return EXIT_SERVER
+    except KeyboardInterrupt:
+        _err("interrupted (the study keeps running on the server)")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,48 @@
+# One host: `docker compose up`. Many workers: `docker compose up --scale worker=N`.
+# Set GRAINLAB_API_TOKEN (and GRAINLAB_DATABASE_URL for PostgreSQL) in the environment or an .env file.
+services:
+  redis:
+    image: redis:7
+    command: ["redis-server", "--save", "", "--appendonly", "no"]
+    healthcheck:
+      test: ["CMD", "redis-cli", "ping"]
+      interval: 5s
+      retries: 10
+
+  api:
+    build: .
+    image: grainlab:latest
+    command: ["uvicorn", "api.main:app", "--host", "0.0.0.0", "--port", "8000"]
+    environment: &grainlab-env
+      GRAINLAB_REDIS_URL: redis://redis:6379/0
+      GRAINLAB_DATA_DIR: /data
+      GRAINLAB_DATABASE_URL: ${GRAINLAB_DATABASE_URL:-}
+      GRAINLAB_API_TOKEN: ${GRAINLAB_API_TOKEN:-dev-token}
+      GRAINLAB_YADE_THREADS: ${GRAINLAB_YADE_THREADS:-1}
+    volumes:
+      - grainlab-data:/data
+    ports:
+      - "${GRAINLAB_PORT:-8000}:8000"
+    depends_on:
+      redis:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8000/api/health"]
+      interval: 10s
+      retries: 12
+
+  worker:
+    image: grainlab:latest
+    command: ["celery", "-A", "workers.app", "worker", "--loglevel=INFO", "--concurrency=1",
+              "--prefetch-multiplier=1", "-Q", "grainlab"]
+    environment: *grainlab-env
+    volumes:
+      - grainlab-data:/data
+    depends_on:
+      redis:
+        condition: service_healthy
+      api:
+        condition: service_started
+
+volumes:
+  grainlab-data:

@@ -1,0 +1,325 @@
+"""Helpers shared by grainlab's YADE child scripts.
+
+This module is imported *inside* a ``yade`` process (Debian's YADE under
+/usr/bin/python3.11), next to the case script::
+
+    yade -n -j <threads> -x simulations/scripts/<kind>.py <job.json>
+
+It must therefore only depend on the standard library, numpy and yade. It
+knows nothing of the service (no pydantic, HTTP, Celery, database).
+
+Contents: job file reading, progress lines, atomic writes (files and YADE
+scenes), the Table-1 contact law (CohFrictMat + the rolling-law mapping, see
+simulations/ROLLING_LAW.md), and small measurement helpers.
+"""
+
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+# yade names (O, CohFrictMat, ...) are injected in builtins by the launcher;
+# import them explicitly so this module also works when imported.
+from yade import *  # noqa: F401,F403
+from yade import utils  # noqa: F401
+from yade.minieigenHP import Vector3  # not exported by `from yade import *`
+
+SCRIPT_FORMAT_VERSION = "1"
+
+EXIT_DIVERGED = 3
+EXIT_BAD_INPUT = 2
+
+
+class Diverged(RuntimeError):
+    """The simulation blew up (NaN, particles escaping the box)."""
+
+
+# ----------------------------------------------------------------- job i/o
+
+def read_job(argv=None):
+    """Read the job file named on the command line.
+
+    ``yade -x script.py job.json`` gives ``sys.argv == ['script.py',
+    'job.json']`` (verified on YADE 2023.02a).
+    """
+    argv = sys.argv if argv is None else argv
+    args = [a for a in argv[1:] if a.endswith(".json")] or argv[1:]
+    if not args:
+        sys.stderr.write("usage: yade -n -x %s <job.json>\n" % argv[0])
+        sys.exit(EXIT_BAD_INPUT)
+    with open(args[0]) as f:
+        job = json.load(f)
+    for key in ("params", "mode", "output_dir"):
+        if key not in job:
+            sys.stderr.write("job file %s lacks %r\n" % (args[0], key))
+            sys.exit(EXIT_BAD_INPUT)
+    if job["mode"] not in ("prepare", "run"):
+        sys.stderr.write("job mode must be 'prepare' or 'run', got %r\n" % job["mode"])
+        sys.exit(EXIT_BAD_INPUT)
+    return job
+
+
+def yade_version():
+    try:
+        from yade.config import version
+        return str(version)
+    except Exception:  # pragma: no cover
+        return "unknown"
+
+
+def script_sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        h.update(f.read())
+    return h.hexdigest()
+
+
+def params_key(params, names):
+    """Canonical, spelling-independent key of a subset of parameters."""
+    def canon(v):
+        if isinstance(v, bool):
+            return v
+        if isinstance(v, (int, float)):
+            return float("%.12g" % float(v))
+        if isinstance(v, (list, tuple)):
+            return [canon(x) for x in v]
+        return v
+    sub = {k: canon(params.get(k)) for k in sorted(names)}
+    return hashlib.sha256(json.dumps(sub, sort_keys=True).encode()).hexdigest()[:32]
+
+
+# --------------------------------------------------------------- progress
+
+class Progress:
+    """Prints ``GRAINLAB_PROGRESS {json}`` lines; fraction never decreases."""
+
+    def __init__(self):
+        self.last = 0.0
+
+    def emit(self, fraction, phase, **extra):
+        fraction = float(min(1.0, max(self.last, fraction)))
+        self.last = fraction
+        rec = {"fraction": round(fraction, 4), "iteration": int(O.iter),
+               "time": float(O.time), "phase": phase}
+        rec.update(extra)
+        sys.stdout.write("GRAINLAB_PROGRESS " + json.dumps(rec) + "\n")
+        sys.stdout.flush()
+
+
+# ---------------------------------------------------------- atomic writes
+
+def atomic_write_bytes(path, data):
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_json(path, obj):
+    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+
+
+def atomic_save_npz(path, **arrays):
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=d)
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_save_scene(path):
+    """O.save to a temporary name in the same folder, fsync, then rename.
+
+    The temporary name keeps the final suffix (``.yade.gz``) because YADE
+    chooses the compression from the file name.
+    """
+    path = os.path.abspath(path)
+    d, base = os.path.split(path)
+    os.makedirs(d, exist_ok=True)
+    tmp = os.path.join(d, ".tmp-%d-%s" % (os.getpid(), base))
+    try:
+        O.save(tmp)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+# ------------------------------------------------------------ contact law
+
+def grain_material(params, friction_deg, alpha_kr=0.0, label=None):
+    """Table-1 law as a YADE CohFrictMat.
+
+    Ip2_CohFrictMat_CohFrictMat_CohFrictPhys computes (checked in
+    pkg/dem/CohesiveFrictionalContactLaw.cpp)::
+
+        kn = 2 Ea Ra Eb Rb / (Ea Ra + Eb Rb)                 -> eq 4, K^n = young
+        ks = 2 Ea Ra Va Eb Rb Vb / (Ea Ra Va + Eb Rb Vb)     -> eq 5, K^s = young*poisson
+        kr = Ra Rb ks * 2 aA aB / (aA + aB)   (0 if aA or aB is 0)
+        tan(phi) = tan(min(phiA, phiB))
+
+    so young = K^n (Pa) and poisson = K^s/K^n (a stiffness ratio here, not a
+    Poisson ratio).
+    """
+    kw = dict(
+        young=float(params["normal_modulus_mpa"]) * 1e6,
+        poisson=float(params["stiffness_ratio"]),
+        density=float(params["particle_density_kg_m3"]),
+        frictionAngle=math.radians(friction_deg),
+        isCohesive=False,
+        momentRotationLaw=True,
+        alphaKr=float(alpha_kr),
+        alphaKtw=0.0,
+        etaRoll=-1.0,
+        etaTwist=-1.0,
+    )
+    if label:
+        kw["label"] = label
+    return CohFrictMat(**kw)
+
+
+def wall_material(params):
+    """Frictionless walls without rolling resistance."""
+    return CohFrictMat(
+        young=float(params["normal_modulus_mpa"]) * 1e6,
+        poisson=float(params["stiffness_ratio"]),
+        density=0.0, frictionAngle=0.0, isCohesive=False,
+        momentRotationLaw=False, alphaKr=0.0, alphaKtw=0.0,
+        etaRoll=-1.0, etaTwist=-1.0, label="grainlab_walls")
+
+
+def alpha_kr_for(rolling_law, beta_r, radius):
+    """YADE alphaKr of one particle (see simulations/ROLLING_LAW.md).
+
+    ``paper``: the paper's eq 8 uses a rolling *displacement*
+    (omega_A r_A - omega_B r_B) dt, YADE a relative rotation *angle*; giving
+    each particle alphaKr_i = beta_r * r_i makes YADE's harmonic mean of the
+    two alphaKr equal beta_r * r_h, r_h = 2 rA rB/(rA+rB), i.e. the contact
+    moment increment beta_r ks rA rB * r_h * dtheta (r in metres).
+    ``yade``: alphaKr = beta_r.
+    """
+    if rolling_law == "paper":
+        return float(beta_r) * float(radius)
+    if rolling_law == "yade":
+        return float(beta_r)
+    raise ValueError("rolling_law must be 'paper' or 'yade', got %r" % (rolling_law,))
+
+
+def contact_alpha(a1, a2):
+    """Same combination as Ip2_CohFrictMat_CohFrictMat_CohFrictPhys."""
+    if a1 and a2:
+        return 2.0 * a1 * a2 / (a1 + a2)
+    return 0.0
+
+
+def apply_grain_law(params, sphere_ids, friction_deg):
+    """Give spheres the shear-time law (friction, rolling) and update the
+    physics of existing contacts, which Ip2 does not recompute.
+
+    Returns the number of materials created.
+    """
+    law = params.get("rolling_law", "paper")
+    beta = float(params["beta_r"])
+    bodies = O.bodies
+    if law == "yade" or beta == 0.0:
+        m = grain_material(params, friction_deg, alpha_kr_for(law, beta, 1.0) if beta else 0.0,
+                           label="grainlab_grains_shear")
+        O.materials.append(m)
+        for i in sphere_ids:
+            bodies[i].material = m
+        n_mat = 1
+    else:
+        # one material per particle: alphaKr_i = beta_r * r_i
+        for i in sphere_ids:
+            b = bodies[i]
+            m = grain_material(params, friction_deg, alpha_kr_for(law, beta, b.shape.radius))
+            O.materials.append(m)
+            b.material = m
+        n_mat = len(sphere_ids)
+    tan_phi = math.tan(math.radians(friction_deg))
+    sphere_set = set(sphere_ids)
+    for I in O.interactions:
+        if not I.isReal:
+            continue
+        i1, i2 = I.id1, I.id2
+        if i1 in sphere_set and i2 in sphere_set:
+            b1, b2 = bodies[i1], bodies[i2]
+            ph = I.phys
+            ph.tangensOfFrictionAngle = tan_phi
+            a = contact_alpha(b1.material.alphaKr, b2.material.alphaKr)
+            ph.kr = b1.shape.radius * b2.shape.radius * ph.ks * a
+            ph.ktw = 0.0
+            ph.momentRotationLaw = True
+            ph.moment_bending = Vector3(0, 0, 0)
+            ph.moment_twist = Vector3(0, 0, 0)
+    return n_mat
+
+
+def set_grain_friction(sphere_ids, friction_deg):
+    """Change friction of the spheres' materials and their contacts
+    (walls keep theirs, contacts take the min as Ip2 does)."""
+    phi = math.radians(friction_deg)
+    seen = set()
+    for i in sphere_ids:
+        m = O.bodies[i].material
+        if id(m) not in seen:
+            m.frictionAngle = phi
+            seen.add(id(m))
+    for I in O.interactions:
+        if not I.isReal:
+            continue
+        m1 = O.bodies[I.id1].material
+        m2 = O.bodies[I.id2].material
+        I.phys.tangensOfFrictionAngle = math.tan(min(m1.frictionAngle, m2.frictionAngle))
+
+
+# ---------------------------------------------------------- measurements
+
+def all_finite(*values):
+    for v in values:
+        try:
+            if not math.isfinite(float(v)):
+                return False
+        except (TypeError, ValueError):
+            return False
+    return True
+
+
+def sphere_coordination(n_spheres, wall_ids):
+    """Z = 2 C / N counting sphere-sphere contacts only."""
+    n_real = O.interactions.countReal()
+    n_wall = sum(len(O.interactions.withBody(w)) for w in wall_ids)
+    return 2.0 * (n_real - n_wall) / max(1, n_spheres)
+
+
+class Ticker:
+    """Wall-clock helper."""
+
+    def __init__(self):
+        self.t0 = time.time()
+
+    def elapsed(self):
+        return time.time() - self.t0

@@ -1,0 +1,74 @@
+"""The whole path with real parts: HTTP → Redis → Celery worker → YADE child → netCDF → xarray."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from simulations import TRIAXIAL
+
+SMALL = {"n_particles": 300, "axial_strain_max": 0.04}
+
+
+def _run_two_case_study(stack, name):
+    with stack.client() as c:
+        r = c.post("/api/studies", json={"name": name, "kind": "triaxial", "base": SMALL,
+                                         "sweep": {"grid": {"beta_r": [0.0, 0.2]}}})
+        assert r.status_code == 201, r.text
+        study = r.json()
+    final = stack.wait_study(study["id"], timeout=420)
+    return study, final
+
+
+@pytest.mark.parametrize("which", ["stack", "pg_stack"])
+def test_two_case_study_end_to_end(request, which, tmp_path):
+    stack = request.getfixturevalue(which)
+    study, final = _run_two_case_study(stack, f"e2e-{which}")
+    assert final["state"] == "done", final
+    assert final["progress"] == 1.0
+    with stack.client() as c:
+        cases = c.get(f"/api/studies/{study['id']}/cases").json()["items"]
+        assert all(case["attempts"] and case["attempts"][-1]["outcome"] == "done" for case in cases)
+        assert len({case["specimen"] for case in cases}) == 1  # β_r does not change the specimen
+        paths = []
+        for case in cases:
+            r = c.get(f"/api/cases/{case['id']}/result.nc")
+            assert r.status_code == 200 and r.headers["content-type"] == "application/x-netcdf"
+            path = tmp_path / f"case-{case['id']}.nc"
+            path.write_bytes(r.content)
+            paths.append(path)
+            assert case["summary"]["peak_deviatoric_stress"] > 0
+        r = c.get(f"/api/studies/{study['id']}/dataset.nc")
+        assert r.status_code == 200
+        (tmp_path / "study.nc").write_bytes(r.content)
+
+    for path in paths:
+        with xr.open_dataset(path) as ds:
+            for name, var in TRIAXIAL.outputs.items():
+                assert ds[name].attrs["units"] == var.units, name
+                assert ds[name].attrs["long_name"], name
+                values = ds[name].values
+                assert values.size > 20 and np.all(np.isfinite(values)), name
+                if name not in ("unbalanced_force",):
+                    assert np.ptp(values) > 0, f"{name} is constant"
+            assert ds["axial_strain"].max() >= 0.039
+            assert float(ds["deviatoric_stress"].max()) == pytest.approx(ds.attrs["peak_deviatoric_stress"], rel=1e-6)
+            for key in ("case_hash", "yade_version", "script_hash", "grainlab_version", "seed", "case_params"):
+                assert ds.attrs[key] != "", key
+
+    with xr.open_dataset(tmp_path / "study.nc") as ds:
+        assert ds["deviatoric_stress"].dims == ("beta_r", "axial_strain")
+        with_rolling = ds["deviatoric_stress"].sel(beta_r=0.2)
+        without = ds["deviatoric_stress"].sel(beta_r=0.0)
+        assert np.isfinite(with_rolling).sum() > 20 and np.isfinite(without).sum() > 20
+        assert float(ds["peak_deviatoric_stress"].sel(beta_r=0.2)) > 0
+
+
+def test_identical_study_is_a_cache_hit(stack):
+    _run_two_case_study(stack, "e2e-first")
+    study, final = _run_two_case_study(stack, "e2e-again")
+    assert final["state"] == "done"
+    with stack.client() as c:
+        cases = c.get(f"/api/studies/{study['id']}/cases").json()["items"]
+    assert all(case["cache_hit"] and case["attempts"] == [] for case in cases)

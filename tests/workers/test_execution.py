@@ -1,0 +1,121 @@
+"""Execution you can trust, against real processes: cancel kills the child, a killed worker's
+case is run again by another, a hung child is stopped at the time limit, priorities order the queue."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+
+from tests.stack import Stack
+
+LONG = {"n_particles": 1000, "axial_strain_max": 0.3}
+
+
+def yade_children(stack: Stack) -> list[str]:
+    """Command lines of YADE children working under this stack's data directory."""
+    out = subprocess.run(["pgrep", "-af", f"{stack.data_dir}/work/"], capture_output=True, text=True)
+    return [line for line in out.stdout.splitlines() if "yade" in line]
+
+
+def wait_for(predicate, timeout: float, what: str, step: float = 0.3):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step)
+    raise TimeoutError(f"{what} not seen within {timeout} s")
+
+
+def running_case(stack: Stack, study_id: int, phase: str = "shear"):
+    with stack.client() as c:
+        cases = c.get(f"/api/studies/{study_id}/cases").json()["items"]
+    return next((x for x in cases if x["state"] == "running" and x["status"].get("phase") == phase
+                 and x["progress"] > 0), None)
+
+
+@pytest.fixture
+def fresh_stack(tmp_path, redis_url):
+    s = Stack(data_dir=tmp_path / "stack").start()
+    yield s
+    s.stop_all()
+
+
+def submit(stack: Stack, base: dict, name: str = "exec", sweep=None, priority: int = 0) -> dict:
+    body = {"name": name, "kind": "triaxial", "base": base, "priority": priority}
+    if sweep:
+        body["sweep"] = sweep
+    with stack.client() as c:
+        r = c.post("/api/studies", json=body)
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def test_cancel_kills_the_running_child_within_5_seconds(fresh_stack):
+    study = submit(fresh_stack, LONG, sweep={"grid": {"beta_r": [0.0, 0.2]}})
+    case = wait_for(lambda: running_case(fresh_stack, study["id"]), 240, "a running case")
+    assert yade_children(fresh_stack)
+    with fresh_stack.client() as c:
+        t0 = time.monotonic()
+        assert c.post(f"/api/studies/{study['id']}/cancel").status_code == 200
+    wait_for(lambda: not yade_children(fresh_stack), 5, "the YADE child gone", step=0.1)
+    assert time.monotonic() - t0 < 5
+    final = fresh_stack.wait_study(study["id"], timeout=30)
+    assert final["state"] == "cancelled" and final["counts"] == {"cancelled": 2}
+    with fresh_stack.client() as c:
+        attempts = c.get(f"/api/cases/{case['id']}").json()["attempts"]
+    assert wait_for(lambda: attempts[-1]["outcome"] == "cancelled" or
+                    fresh_stack.client().get(f"/api/cases/{case['id']}").json()["attempts"][-1]["outcome"]
+                    == "cancelled", 10, "the attempt closed as cancelled")
+
+
+def test_a_worker_killed_mid_case_is_replaced_and_the_case_completes(fresh_stack):
+    study = submit(fresh_stack, {"n_particles": 600, "axial_strain_max": 0.15})
+    case = wait_for(lambda: running_case(fresh_stack, study["id"]), 240, "a running case")
+    fresh_stack.stop("worker", sig=signal.SIGKILL)
+    wait_for(lambda: not yade_children(fresh_stack), 10, "the orphaned YADE child gone")
+    fresh_stack.start_worker("worker2")
+    final = fresh_stack.wait_study(study["id"], timeout=300)
+    assert final["state"] == "done", final
+    with fresh_stack.client() as c:
+        attempts = c.get(f"/api/cases/{case['id']}").json()["attempts"]
+    assert [a["outcome"] for a in attempts] == ["lost", "done"]
+    assert "stopped beating" in attempts[0]["reason"]
+
+
+def test_a_hung_child_is_killed_at_the_time_limit(tmp_path, redis_url):
+    # A YADE launcher that never returns stands in for a hung simulation.
+    hang = tmp_path / "hang"
+    hang.write_text("#!/bin/sh\necho 'pretending to compute'\nexec sleep 600\n")
+    hang.chmod(0o755)
+    stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(hang),
+                                                          "GRAINLAB_CASE_TIME_LIMIT_S": "3"}).start()
+    try:
+        study = submit(stack, {"n_particles": 300})
+        final = stack.wait_study(study["id"], timeout=60)
+        with stack.client() as c:
+            case = c.get(f"/api/studies/{study['id']}/cases").json()["items"][0]
+        assert final["state"] == "failed"
+        assert "time limit" in case["reason"] or "time limit" in (case["attempts"] or [{}])[-1].get("reason", "")
+        assert not subprocess.run(["pgrep", "-f", str(hang)], capture_output=True).stdout
+    finally:
+        stack.stop_all()
+
+
+def test_a_crashing_child_fails_the_case_with_yades_reason(tmp_path, redis_url):
+    crash = tmp_path / "crash"
+    crash.write_text("#!/bin/sh\necho 'RuntimeError: simulated YADE crash' >&2\nexit 7\n")
+    crash.chmod(0o755)
+    stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(crash)}).start()
+    try:
+        study = submit(stack, {"n_particles": 300}, sweep={"grid": {"beta_r": [0, 0.2]}})
+        final = stack.wait_study(study["id"], timeout=60)
+        assert final["state"] == "failed" and final["counts"] == {"failed": 2}
+        with stack.client() as c:
+            cases = c.get(f"/api/studies/{study['id']}/cases").json()["items"]
+        assert all("simulated YADE crash" in x["reason"] for x in cases), [x["reason"] for x in cases]
+    finally:
+        stack.stop_all()

@@ -119,3 +119,17 @@ def test_a_crashing_child_fails_the_case_with_yades_reason(tmp_path, redis_url):
         assert all("simulated YADE crash" in x["reason"] for x in cases), [x["reason"] for x in cases]
     finally:
         stack.stop_all()
+
+
+def test_priority_orders_cases_across_studies(stack):
+    small = {"n_particles": 300, "axial_strain_max": 0.02}
+    blocker = submit(stack, {**small, "axial_strain_max": 0.12}, name="blocker")
+    wait_for(lambda: running_case(stack, blocker["id"]), 120, "the blocker running")
+    low = submit(stack, {**small, "seed": 1}, name="low", priority=0, sweep={"grid": {"beta_r": [0.01, 0.02]}})
+    high = submit(stack, {**small, "seed": 1}, name="high", priority=9, sweep={"grid": {"beta_r": [0.03, 0.04]}})
+    for study in (blocker, low, high):
+        assert stack.wait_study(study["id"], timeout=300)["state"] == "done"
+    with stack.client() as c:
+        def starts(study):
+            return [c.get(f"/api/cases/{x['id']}").json()["attempts"][0]["started_at"] for x in study["cases"]]
+        assert max(starts(high)) < min(starts(low))

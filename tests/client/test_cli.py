@@ -1,0 +1,161 @@
+"""The ``grainlab`` console script: exit codes, --json, offline validate, fetch, against the live stack."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import xarray as xr
+import yaml
+
+from tests.stack import ROOT, TOKEN, free_port
+
+from .conftest import FIG2_SPEC, TRIAXIAL_VARIABLES, small_spec
+
+GRAINLAB = Path(sys.executable).parent / "grainlab"
+
+
+def run(*args: str, url: str | None = None, token: str | None = TOKEN, cwd: Path = ROOT,
+        timeout: float = 300) -> subprocess.CompletedProcess:
+    """Run the installed ``grainlab`` script (``python -m client.cli`` if it is not installed)."""
+    argv = [str(GRAINLAB)] if GRAINLAB.exists() else [sys.executable, "-m", "client.cli"]
+    env = {k: v for k, v in os.environ.items() if k not in ("GRAINLAB_URL", "GRAINLAB_API_TOKEN")}
+    if url:
+        env["GRAINLAB_URL"] = url
+    if token is not None:
+        env["GRAINLAB_API_TOKEN"] = token
+    return subprocess.run([*argv, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture
+def small_file(tmp_path) -> Path:
+    path = tmp_path / "small.yaml"
+    path.write_text(yaml.safe_dump({**FIG2_SPEC, "name": "cli-small"}))
+    return path
+
+
+def test_help_documents_exit_codes():
+    out = run("--help")
+    assert out.returncode == 0
+    for line in ("0  success", "1  a waited-for study", "2  usage", "3  connection"):
+        assert line in out.stdout
+    assert run().returncode == 2  # no command: usage error
+
+
+@pytest.mark.parametrize("name,n_cases", [("demo-triaxial.yaml", 2), ("paper-triaxial.yaml", 6),
+                                          ("calibration-triaxial.yaml", 16)])
+def test_validate_study_files_offline(name, n_cases):
+    dead = f"http://127.0.0.1:{free_port()}"  # offline: no API involved
+    out = run("validate", f"studies/{name}", url=dead)
+    assert out.returncode == 0, out.stderr
+    assert f"{n_cases} case(s)" in out.stdout
+    data = json.loads(run("--json", "validate", f"studies/{name}", url=dead).stdout)
+    assert data["ok"] and data["n_cases"] == n_cases
+
+
+def test_paper_study_is_fig3():
+    spec = yaml.safe_load((ROOT / "studies/paper-triaxial.yaml").read_text())
+    assert spec["base"]["n_particles"] == 10000
+    assert spec["sweep"]["grid"] == {"confining_pressure_kpa": [99, 200, 300], "beta_r": [0.0, 0.2]}
+
+
+def test_validate_invalid_file_names_field_and_range(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: bad\nkind: triaxial\nbase: {n_particles: 300}\n"
+                   "sweep: {grid: {beta_r: [0.0, 12]}}\n")
+    out = run("validate", str(bad))
+    assert out.returncode == 2
+    assert "sweep.grid.beta_r.1" in out.stderr and "0.0 ≤ beta_r ≤ 10.0" in out.stderr
+    data = json.loads(run("validate", str(bad), "--json").stdout)
+    assert not data["ok"] and data["errors"][0]["loc"] == ["sweep", "grid", "beta_r", 1]
+
+    kind = tmp_path / "kind.json"
+    kind.write_text(json.dumps({"name": "k", "kind": "shear-box"}))
+    out = run("validate", str(kind))
+    assert out.returncode == 2 and "kind" in out.stderr and "triaxial" in out.stderr
+
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: [unclosed\n")
+    assert run("validate", str(broken)).returncode == 2
+    assert run("validate", str(tmp_path / "missing.yaml")).returncode == 2
+
+
+def test_submit_wait_status_fetch(stack, done_study, small_file, tmp_path):
+    # the form `make demo` uses: global --url before the command, --wait after the file
+    out = run("--url", stack.url, "submit", str(small_file), "--wait")
+    assert out.returncode == 0, out.stderr
+    assert "submitted study" in out.stdout and "done" in out.stdout
+
+    out = run("submit", str(small_file), "--wait", "--json", url=stack.url)
+    assert out.returncode == 0, out.stderr
+    study = json.loads(out.stdout)
+    assert study["state"] == "done" and study["total"] == 2
+
+    out = run("status", url=stack.url)
+    assert out.returncode == 0 and "STATE" in out.stdout.splitlines()[0]
+    assert any(line.split()[0] == str(study["id"]) for line in out.stdout.splitlines()[2:])
+    listed = json.loads(run("status", "--json", url=stack.url).stdout)
+    assert study["id"] in [s["id"] for s in listed]
+
+    out = run("status", str(study["id"]), url=stack.url)
+    assert out.returncode == 0 and "beta_r" in out.stdout and "done" in out.stdout
+    detail = json.loads(run("status", str(study["id"]), "--json", url=stack.url).stdout)
+    assert len(detail["cases"]) == 2
+
+    out = run("wait", str(study["id"]), "--json", url=stack.url)
+    assert out.returncode == 0 and json.loads(out.stdout)["state"] == "done"
+
+    target = tmp_path / "out" / "study.nc"
+    out = run("fetch", str(study["id"]), "-o", str(target), url=stack.url)
+    assert out.returncode == 0, out.stderr
+    with xr.open_dataset(target) as ds:
+        assert all(name in ds for name in TRIAXIAL_VARIABLES)
+        assert ds.sel(beta_r=0.2)["deviatoric_stress"].dims == ("axial_strain",)
+
+    case_id = detail["cases"][0]["id"]
+    out = run("fetch", str(case_id), "--case", "-o", str(tmp_path / "case.nc"), "--json", url=stack.url)
+    assert out.returncode == 0 and json.loads(out.stdout)["bytes"] > 0
+    with xr.open_dataset(tmp_path / "case.nc") as ds:
+        assert "step" in ds.dims
+
+
+def test_api_errors_exit_2(stack, tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(small_spec("cli-bad", confining_pressure_kpa=0.5)))
+    out = run("submit", str(bad), url=stack.url)
+    assert out.returncode == 2
+    assert "base.confining_pressure_kpa" in out.stderr and "1.0 ≤ confining_pressure_kpa" in out.stderr
+    out = run("--json", "submit", str(bad), url=stack.url)
+    assert out.returncode == 2 and json.loads(out.stdout)["status"] == 422
+
+    assert run("status", "987654", url=stack.url).returncode == 2
+    assert run("fetch", "987654", "-o", str(tmp_path / "x.nc"), url=stack.url).returncode == 2
+    assert not (tmp_path / "x.nc").exists()
+    out = run("cancel", "1", url=stack.url, token="wrong-token")
+    assert out.returncode == 2 and "401" in out.stderr
+
+
+def test_unreachable_server_exits_3():
+    out = run("--retries", "1", "status", url=f"http://127.0.0.1:{free_port()}")
+    assert out.returncode == 3 and "cannot reach" in out.stderr
+    out = run("status", "--json", "--retries", "0", url=f"http://127.0.0.1:{free_port()}")
+    assert out.returncode == 3 and json.loads(out.stdout)["error"] == "server"
+
+
+def test_cancelled_study_exits_1_and_retry(stack, tmp_path):
+    path = tmp_path / "cancel.yaml"
+    path.write_text(yaml.safe_dump(small_spec("cli-cancel", seed=202)))
+    study = json.loads(run("submit", str(path), "--json", url=stack.url).stdout)
+    out = run("cancel", str(study["id"]), "--json", url=stack.url)
+    assert out.returncode == 0 and json.loads(out.stdout)["cancelled"]
+    out = run("wait", str(study["id"]), "--interval", "0.3", url=stack.url)
+    assert out.returncode == 1 and "cancelled" in out.stderr
+    case_id = study["cases"][0]["id"]
+    out = run("retry", str(case_id), url=stack.url)
+    assert out.returncode == 0 and f"case {case_id}" in out.stdout
+    assert run("retry", str(case_id), url=stack.url).returncode == 2  # queued: not retryable (409)
+    run("cancel", str(study["id"]), url=stack.url)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
@@ -84,12 +85,8 @@ class CaseKind:
 
     def script_version(self) -> str:
         """Hash of the YADE script and its shared helpers: part of every case hash."""
-        digest = hashlib.sha256()
-        for path in sorted({self.script_path, SCRIPTS / "yade_common.py"}):
-            if path.exists():
-                digest.update(path.name.encode())
-                digest.update(path.read_bytes())
-        return digest.hexdigest()[:16]
+        paths = tuple(sorted({self.script_path, SCRIPTS / "yade_common.py"}))
+        return _files_hash(paths, tuple(p.stat().st_mtime_ns if p.exists() else 0 for p in paths))
 
     def validate(self, params: dict[str, Any]) -> BaseModel:
         return self.params_model.model_validate(params)
@@ -104,6 +101,17 @@ class CaseKind:
         values = params.model_dump(mode="json")
         prep = {name: values[name] for name in self.specimen_fields}
         return canonical_hash({"kind": self.name, "specimen": prep, "script": self.script_version()})
+
+
+@lru_cache(maxsize=64)
+def _files_hash(paths: tuple[Path, ...], _mtimes: tuple[int, ...]) -> str:
+    """sha256 of files' names and bytes (cached while their modification times stay the same)."""
+    digest = hashlib.sha256()
+    for path in paths:
+        if path.exists():
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def canonical_hash(obj: Any) -> str:

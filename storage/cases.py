@@ -28,7 +28,7 @@ def get_case(*, session: Session, case_id: int, with_attempts: bool = False) -> 
 def list_cases(*, session: Session, study_id: int, offset: int = 0, limit: int = 1000) -> tuple[list[Case], int]:
     total = session.scalar(select(func.count()).where(Case.study_id == study_id)) or 0
     rows = session.scalars(select(Case).where(Case.study_id == study_id).order_by(Case.id)
-                           .offset(offset).limit(limit)).all()
+                           .options(selectinload(Case.attempts)).offset(offset).limit(limit)).all()
     return list(rows), total
 
 
@@ -120,7 +120,10 @@ def stale_attempts(*, session: Session, older_than_s: float) -> list[Attempt]:
                                                       Attempt.heartbeat_at < limit)))
 
 
-def queued_case_ids(*, session: Session) -> list[tuple[int, int, str | None]]:
-    """(case id, priority, specimen id) of every queued case, oldest first."""
-    return list(session.execute(select(Case.id, Case.priority, Case.specimen_id)
-                                .where(Case.state == "queued").order_by(Case.id)))
+def queued_cases(*, session: Session, case_ids: set[int] | None = None) -> list[tuple[int, int, str | None, str]]:
+    """(case id, priority, specimen id, specimen state) of queued cases (all, or those named), oldest first."""
+    query = (select(Case.id, Case.priority, Case.specimen_id, Specimen.state)
+             .outerjoin(Specimen, Specimen.id == Case.specimen_id).where(Case.state == "queued"))
+    if case_ids is not None:
+        query = query.where(Case.id.in_(case_ids))
+    return [tuple(row) for row in session.execute(query.order_by(Case.id))]

@@ -30,21 +30,19 @@ def create_study(*, session: Session, spec: dict[str, Any], kind_name: str, swep
                                                   Case.cache_hit.is_(False)).order_by(Case.id))
         for row in rows:
             twins.setdefault(row.hash, row)
-    specimens: dict[str, Specimen] = {}
-    for params, case_hash in zip(cases, hashes):
+    specimen_ids = [kind.specimen_hash(p) for p in cases]
+    specimens = {sp.id: sp for sp in session.scalars(select(Specimen).where(Specimen.id.in_(set(specimen_ids))))}
+    for params, case_hash, specimen_id in zip(cases, hashes, specimen_ids):
         values = params.model_dump(mode="json")
-        specimen_id = kind.specimen_hash(params)
-        if specimen_id not in specimens:
-            specimen = session.get(Specimen, specimen_id)
-            if specimen is None:
-                specimen = Specimen(id=specimen_id, kind=kind_name, params=values)
-                session.add(specimen)
-            elif specimen.state == "failed":
-                specimen.state, specimen.reason, specimen.params = "pending", None, values
-            specimens[specimen_id] = specimen
+        specimen = specimens.get(specimen_id)
+        if specimen is None:
+            specimen = specimens[specimen_id] = Specimen(id=specimen_id, kind=kind_name, params=values)
+            session.add(specimen)
+        elif specimen.state == "failed":
+            specimen.state, specimen.reason, specimen.params = "pending", None, values
         case = Case(study=study, kind=kind_name, hash=case_hash, params=values,
                     point={name: values[name] for name in swept}, specimen_id=specimen_id,
-                    priority=priority)
+                    priority=priority, attempts=[])
         twin = twins.get(case_hash)
         if twin is not None:
             case.state, case.progress, case.cache_hit, case.source_case_id = "done", 1.0, True, twin.id

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from storage import cases as case_store
-from storage import specimens as specimen_store
 from storage.db import session_scope
 
 
@@ -14,33 +13,40 @@ def broker_priority(priority: int) -> int:
     return 9 - max(0, min(9, int(priority)))
 
 
+def _send(task, items: Iterable[tuple[object, int]]) -> None:
+    """Publish ``task(arg)`` for each (arg, priority) over one broker connection."""
+    from .app import app
+
+    with app.producer_or_acquire() as producer:
+        for arg, priority in items:
+            task.apply_async((arg,), priority=broker_priority(priority), producer=producer)
+
+
 def send_cases(items: Iterable[tuple[int, int]]) -> None:
     from .tasks import run_case
 
-    for case_id, priority in items:
-        run_case.apply_async((case_id,), priority=broker_priority(priority))
+    _send(run_case, items)
 
 
 def send_specimen(specimen_id: str, priority: int = 0) -> None:
     from .tasks import prepare_specimen
 
-    prepare_specimen.apply_async((specimen_id,), priority=broker_priority(priority))
+    _send(prepare_specimen, [(specimen_id, priority)])
 
 
 def dispatch_queued(case_ids: set[int] | None = None) -> int:
     """Enqueue queued cases whose specimen is ready, and the preparation of pending specimens."""
     runnable, to_prepare = [], {}
     with session_scope() as session:
-        for case_id, priority, specimen_id in case_store.queued_case_ids(session=session):
-            if case_ids is not None and case_id not in case_ids:
-                continue
-            specimen = specimen_store.get_specimen(session=session, specimen_id=specimen_id) if specimen_id else None
-            if specimen is None or specimen.state == "ready":
+        for case_id, priority, specimen_id, specimen_state in case_store.queued_cases(session=session,
+                                                                                     case_ids=case_ids):
+            if specimen_id is None or specimen_state == "ready":
                 runnable.append((case_id, priority))
-            elif specimen.state == "pending":
+            elif specimen_state == "pending":
                 to_prepare[specimen_id] = max(priority, to_prepare.get(specimen_id, 0))
-    for specimen_id, priority in to_prepare.items():
-        send_specimen(specimen_id, priority)
+    from .tasks import prepare_specimen
+
+    _send(prepare_specimen, to_prepare.items())
     send_cases(runnable)
     return len(runnable) + len(to_prepare)
 

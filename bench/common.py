@@ -1,0 +1,55 @@
+"""What the benchmarks share: a throwaway stack, running a case's script directly, timing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from simulations import get_kind
+from simulations.runner import child_env, command, write_job
+from tests.stack import Stack  # the same real stack the tests use: worker + API as child processes
+
+
+def start_stack(workdir: Path, **env: str) -> Stack:
+    return Stack(data_dir=workdir / "stack", extra_env=env).start()
+
+
+def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads: int = 1,
+               specimen: Path | None = None, mode: str = "run") -> dict[str, Any]:
+    """Run a case's YADE script directly (no service), as a user would by hand. Returns timings."""
+    kind = get_kind(kind_name)
+    model = kind.validate(params)
+    out = Path(tempfile.mkdtemp(dir=workdir))
+    spec_path = specimen or out / "specimen.yade.gz"
+    job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out)
+    t0 = time.perf_counter()
+    proc = subprocess.run(command(kind=kind, job_path=job, threads=threads), env=child_env(threads),
+                          capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"direct run failed: {proc.stderr[-2000:]}")
+    meta_file = out / ("result.json" if mode == "run" else "specimen.json")
+    meta = json.loads(meta_file.read_text()) if meta_file.exists() else {}
+    return {"wall_s": wall, "meta": meta, "out": out, "specimen": spec_path}
+
+
+def submit_and_wait(stack: Stack, spec: dict[str, Any], timeout: float = 7200) -> tuple[dict, float]:
+    t0 = time.perf_counter()
+    with stack.client() as c:
+        r = c.post("/api/studies", json=spec)
+        r.raise_for_status()
+        study = r.json()
+    final = stack.wait_study(study["id"], timeout=timeout)
+    return final, time.perf_counter() - t0
+
+
+def record(results: dict[str, Any], path: Path | None) -> None:
+    text = json.dumps(results, indent=2, default=str)
+    print(text)
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)

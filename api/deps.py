@@ -6,7 +6,8 @@ import hmac
 from collections.abc import Iterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, status
+from fastapi import Depends, HTTPException, Request, Security, status
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
 from core.config import Settings, get_settings
@@ -18,28 +19,31 @@ def get_session() -> Iterator[Session]:
         yield session
 
 
-def _bearer(request: Request) -> str:
-    header = request.headers.get("authorization", "")
-    scheme, _, token = header.partition(" ")
-    return token.strip() if scheme.lower() == "bearer" else ""
+bearer = HTTPBearer(auto_error=False, description="GRAINLAB_API_TOKEN (writes) or GRAINLAB_READ_TOKEN (reads)")
+Credentials = Annotated[HTTPAuthorizationCredentials | None, Security(bearer)]
+
+
+def _token(credentials: HTTPAuthorizationCredentials | None) -> str:
+    return credentials.credentials.strip() if credentials else ""
 
 
 def _matches(given: str, expected: str) -> bool:
     return bool(expected) and hmac.compare_digest(given.encode(), expected.encode())
 
 
-def require_write(request: Request, settings: Annotated[Settings, Depends(get_settings)]) -> str:
-    token = _bearer(request)
+def require_write(credentials: Credentials, settings: Annotated[Settings, Depends(get_settings)]) -> str:
+    token = _token(credentials)
     if not _matches(token, settings.api_token):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid 'Authorization: Bearer <token>' is required",
                             headers={"WWW-Authenticate": "Bearer"})
     return token
 
 
-def require_read(request: Request, settings: Annotated[Settings, Depends(get_settings)]) -> None:
+def require_read(request: Request, credentials: Credentials,
+                 settings: Annotated[Settings, Depends(get_settings)]) -> None:
     if not settings.read_token:
         return
-    token = _bearer(request) or request.query_params.get("token", "")
+    token = _token(credentials) or request.query_params.get("token", "")
     if not (_matches(token, settings.read_token) or _matches(token, settings.api_token)):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
                             headers={"WWW-Authenticate": "Bearer"})

@@ -37,10 +37,32 @@ def create_app() -> FastAPI:
         spec_schema = StudySpec.model_json_schema(ref_template="#/components/schemas/{model}")
         components.update(spec_schema.pop("$defs", {}))
         components["StudySpec"] = spec_schema
+        _document_errors(schema)
         return schema
 
     app.openapi = openapi
     return app
+
+
+ERROR_CONTENT = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
+BINARY = {"schema": {"type": "string", "format": "binary"}}
+
+
+def _document_errors(schema: dict) -> None:
+    """Every 4xx is an ErrorBody (field-level for 422); reads may answer 401 when a read token is set."""
+    for path, operations in schema["paths"].items():
+        for operation in operations.values():
+            responses = operation.setdefault("responses", {})
+            if path.startswith(("/api/studies", "/api/cases")):
+                responses.setdefault("401", {"description": "Missing or wrong bearer token"})
+            for code, response in responses.items():
+                if code.startswith("4"):
+                    response["content"] = ERROR_CONTENT
+                    response.setdefault("description", "Error")
+                elif code == "200" and "application/x-netcdf" in response.get("content", {}):
+                    response["content"] = {"application/x-netcdf": BINARY}
+    for name in ("HTTPValidationError", "ValidationError"):
+        schema["components"]["schemas"].pop(name, None)
 
 
 app = create_app()

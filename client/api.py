@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -421,7 +422,11 @@ def _update_bar(bars: dict[int, Any], sid: int, position: int, study: Study) -> 
     total = max(int(study.get("total") or 0), 1)
     bar = bars.get(sid)
     if bar is None:
-        bar = bars[sid] = tqdm(total=total, position=position, unit="case", leave=True, dynamic_ncols=True,
+        size: dict[str, Any] = {}
+        if not tqdm.__module__.startswith("tqdm.notebook"):  # a terminal (a pty of size 0 gets 100 columns)
+            columns, lines = shutil.get_terminal_size((100, 24))
+            size = {"ncols": columns, "nrows": lines}
+        bar = bars[sid] = tqdm(total=total, position=position, unit="case", leave=True, **size,
                                desc=f"study {sid} {study.get('name', '')}".strip(),
                                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total_fmt} cases "
                                           "[{elapsed}<{remaining}]{postfix}")

@@ -12,6 +12,9 @@ from typing import Any
 
 from .api import DEFAULT_TOKEN, DEFAULT_URL, ApiError, Client, GrainlabError, ServerError, StudyFailed, WaitTimeout
 
+# The DESIGN's summary attributes, shown in `grainlab status ID` when present.
+SUMMARY_COLUMNS = ("peak_deviatoric_stress", "axial_strain_at_peak", "max_projectile_force",
+                   "max_bottom_force_increase", "final_penetration")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_SERVER, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 
 EPILOG = """\
@@ -208,8 +211,8 @@ def cmd_status(args: argparse.Namespace) -> int:
         print(f"study {study['id']} '{study['name']}' ({study['kind']}): {study['state']}, "
               f"{study['progress']:.0%}, {_counts(study)}")
         swept = list(study.get("swept") or [])
-        summary_keys = sorted({k for c in cases for k, v in (c.get("summary") or {}).items()
-                               if isinstance(v, (int, float))})[:3]
+        numeric = {k for c in cases for k, v in (c.get("summary") or {}).items() if isinstance(v, (int, float))}
+        summary_keys = [k for k in SUMMARY_COLUMNS if k in numeric] or sorted(numeric)[:2]
         rows = []
         for c in cases:
             reason = (c.get("reason") or "").replace("\n", " ")

@@ -134,6 +134,19 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
             loc=("sweep",), input=n)])
     cases: list[BaseModel] = []
     errors: dict[tuple, InitErrorDetails] = {}
+
+    def collect(exc: ValidationError, where: dict[str, tuple]) -> None:
+        for err in exc.errors():
+            name = err["loc"][0] if err["loc"] else None
+            loc = tuple(where.get(name, ("base", *err["loc"][:1]))) + tuple(err["loc"][1:])
+            msg = err["msg"].replace("{", "(").replace("}", ")")
+            errors.setdefault((loc, msg), InitErrorDetails(
+                type=PydanticCustomError(err["type"], msg), loc=loc, input=err.get("input")))
+
+    try:  # base values that every sweep point overrides must be valid too
+        kind.validate(spec.base)
+    except ValidationError as exc:
+        collect(exc, {})
     for overrides, where in _points(spec):
         for rep in range(spec.replicates):
             raw = {**spec.base, **overrides}
@@ -142,13 +155,7 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
             try:
                 cases.append(kind.validate(raw))
             except ValidationError as exc:
-                for err in exc.errors():
-                    name = err["loc"][0] if err["loc"] else None
-                    loc = where.get(name, ("base", *err["loc"]))
-                    loc = tuple(loc) + tuple(err["loc"][1:])
-                    msg = err["msg"].replace("{", "(").replace("}", ")")
-                    errors.setdefault((loc, msg), InitErrorDetails(
-                        type=PydanticCustomError(err["type"], msg), loc=loc, input=err.get("input")))
+                collect(exc, where)
     if errors:
         raise ValidationError.from_exception_data("StudySpec", list(errors.values()))
     return cases

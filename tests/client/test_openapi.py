@@ -105,7 +105,6 @@ def test_study_cases_paging_parameters(openapi):
     assert {"offset", "limit", "kind", "state", "name"} <= params
 
 
-@pytest.mark.xfail(reason="API gap (see issue 7 report): writes declare no bearer security scheme", strict=False)
 def test_writes_declare_bearer_security(openapi):
     schemes = openapi.get("components", {}).get("securitySchemes", {})
     assert any(s.get("type") == "http" and s.get("scheme", "").lower() == "bearer" for s in schemes.values())
@@ -113,16 +112,12 @@ def test_writes_declare_bearer_security(openapi):
         assert openapi["paths"][path][method].get("security"), f"{method.upper()} {path} declares no security"
 
 
-@pytest.mark.xfail(reason="API gap (see issue 7 report): 422s documented as FastAPI's HTTPValidationError, "
-                          "but the app answers ErrorBody (FieldError with 'allowed')", strict=False)
 def test_every_422_is_documented_as_error_body(openapi):
     wrong = [f"{m.upper()} {p}" for p, ops in openapi["paths"].items() for m, op in ops.items()
              if "422" in op["responses"] and _ref(_json_schema(op["responses"]["422"])) != "ErrorBody"]
     assert not wrong, f"422 not documented as ErrorBody: {wrong}"
 
 
-@pytest.mark.xfail(reason="API gap (see issue 7 report): the log's 404 is documented as text/plain, "
-                          "but it is a JSON ErrorBody", strict=False)
 def test_log_not_found_is_json(openapi, stack):
     r = httpx.get(f"{stack.url}/api/cases/987654/log", timeout=10)
     assert r.status_code == 404 and r.headers["content-type"].startswith("application/json")
@@ -130,8 +125,6 @@ def test_log_not_found_is_json(openapi, stack):
     assert _ref(_json_schema(doc)) == "ErrorBody"
 
 
-@pytest.mark.xfail(reason="API gap (see issue 7 report): read endpoints do not document 401 "
-                          "(answered when GRAINLAB_READ_TOKEN is set)", strict=False)
 def test_reads_document_401(openapi):
     reads = [(m, p) for m, p in ENDPOINTS if m == "get" and p != "/api/health"]
     missing = [f"GET {p}" for m, p in reads if "401" not in openapi["paths"][p][m]["responses"]]

@@ -74,3 +74,9 @@ def test_specimen_is_shared_by_cases_that_differ_only_after_preparation():
          for b in (0, 0.2) for s in (99, 200, 300)]
     assert len({TRIAXIAL.specimen_hash(x) for x in p}) == 3
     assert len({TRIAXIAL.case_hash(x) for x in p}) == 6
+
+
+def test_base_values_overridden_by_the_sweep_are_still_checked():
+    with pytest.raises(ValidationError) as err:
+        expand(spec(base={"beta_r": 20}, sweep={"grid": {"beta_r": [0, 0.2]}}))
+    assert [e["loc"] for e in err.value.errors()] == [("base", "beta_r")]

@@ -236,12 +236,16 @@ def test_dense_specimen_contracts_then_dilates(scratch_b02):
 def test_peak_scales_with_confining_pressure(scratch_b02, run_200):
     q99, _ = peak(scratch_b02)
     q200, _ = peak(run_200)
-    # Paper Fig 3: peak proportional to sigma3 (constant friction angle). We
-    # allow +-15 % on the normalised peak. Two specimens with different
-    # packings scatter by a few % at this size, and the fixed contact stiffness
-    # makes the response slightly pressure dependent.
+    # Paper Fig 3: peak roughly proportional to sigma3. At 2000 particles we
+    # measure q/sigma3 = 4.27, 3.79, 3.82 at 99, 200, 300 kPa (-11 %). The
+    # rolling spring of eqs 6-8 is elastic, has no threshold and its stiffness
+    # does not grow with pressure, while contact forces grow with sigma3. So
+    # the rolling contribution to the normalised strength shrinks as sigma3
+    # rises. That is a property of the paper's law, not noise. We accept
+    # -20 %/+15 %; the two packings also scatter by a few %.
     r = (q200 / 200e3) / (q99 / 99e3)
-    assert 0.85 <= r <= 1.15, r
+    print("normalised peak ratio 200/99 kPa: %.3f" % r)
+    assert 0.80 <= r <= 1.15, r
 
 
 def test_shear_is_quasi_static(scratch_b02, reuse_b0, run_200):

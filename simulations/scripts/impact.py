@@ -1,0 +1,855 @@
+"""grainlab impact case: a projectile dropped on a deposited granular layer
+(Zhang et al. 2014, section 4, Fig 5 and Table 2).
+
+Run by the worker as::
+
+    yade -n -j <threads> -x simulations/scripts/impact.py <job.json>
+
+job.json: {"kind": "impact", "params": {...}, "specimen_path": "...",
+"mode": "prepare" | "run", "output_dir": "..."}.
+
+mode "prepare": deposit the layer (frictionless, no rolling stiffness) in a box
+    with a rigid smooth bottom and smooth lateral walls, until it is at rest;
+    trim it to layer_size_m[2]; settle again; save it atomically to
+    specimen_path; write output_dir/specimen.json.
+mode "run": load the layer if it exists (else deposit and save it first),
+    switch friction and rolling resistance to the case values, place the
+    projectile just above the surface at the centre with velocity
+    -impact_velocity_m_s, gravity on; record every <= record_interval_s until
+    the projectile is at rest (or duration_s) -> output_dir/result.npz,
+    output_dir/result.json.
+
+The layer depends only on LAYER_PARAMS below (friction, beta_r, rolling_law,
+damping, projectile, velocity, duration and recording do not touch it), so
+every impact case of a study on the same layer shares one deposition.
+
+Sign conventions (z up, the bottom at z = 0):
+    projectile_force_z   vertical contact force ON the projectile, positive up
+                         (gravity not included): F_boul
+    projectile_velocity_z vertical velocity (negative downwards)
+    projectile_penetration Z = z_contact - z: downward displacement since the
+                         projectile first touched the layer
+    bottom_force_z       downward force of the layer ON the bottom (positive
+                         when the layer presses on it): F_bot
+    dissipated_energy    friction (sliding) + local damping, cumulated since
+                         the release
+    energy_balance_error (E(t) - E(0)) / E(0), E = kinetic + strain +
+                         potential (from the positions at release) + dissipated
+
+Exit codes: 0 ok, 2 bad job file, 3 divergence, 1 any other exception.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+import traceback
+
+# Under `yade -x` the script is exec'd in the launcher's globals: __file__ is
+# /usr/bin/yade; the code object knows the real path.
+SCRIPT_PATH = os.path.abspath(sys._getframe().f_code.co_filename)
+sys.path.insert(0, os.path.dirname(SCRIPT_PATH))
+
+import numpy as np  # noqa: E402
+
+import yade_common as yc  # noqa: E402
+from yade import pack  # noqa: E402
+
+# Parameters the deposited layer depends on (and only these).
+LAYER_PARAMS = (
+    "layer_size_m", "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3",
+    "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping",
+)
+
+DEFAULTS = {
+    "seed": 1, "mean_radius_m": 0.1, "radius_spread": 0.25, "particle_density_kg_m3": 2600.0,
+    "normal_modulus_mpa": 100.0, "stiffness_ratio": 0.3, "friction_angle_deg": 45.0,
+    "beta_r": 0.2, "rolling_law": "paper", "damping": 0.0,
+    "layer_size_m": [20.0, 20.0, 3.89], "projectile_radius_m": 0.5,
+    "impact_velocity_m_s": 20.0, "projectile_density_kg_m3": 2600.0, "duration_s": 0.5,
+    "deposition_method": "accelerated", "deposition_damping": 0.7,
+    "record_interval_s": 5e-4,
+}
+
+G = 9.81
+# Deposition constants (part of the script version, not parameters).
+POROSITY_GUESS = 0.37        # frictionless deposit: sets the number of particles
+EXTRA_PARTICLES = 0.04       # deposited in excess, trimmed off at the target depth
+CLOUD_POROSITY = (0.66, 0.7, 0.75, 0.8, 0.85)  # loose cloud the layer falls from
+ACCEL_GRAVITY_FACTOR = 10.0  # "accelerated": gravity x10 while falling, then x1
+if os.environ.get("GRAINLAB_TRACE_GFACTOR"):   # development experiments only
+    ACCEL_GRAVITY_FACTOR = float(os.environ["GRAINLAB_TRACE_GFACTOR"])
+PLAIN_CLOUD_POROSITY = (0.8, 0.85, 0.9)  # "plain": the loose cloud a new user makes
+REST_UNBALANCED = 0.01       # deposition at rest: unbalanced force ratio below this
+REST_SPEED_FRAC = 0.01       # ... and rms speed below this x sqrt(g d_mean)
+DEPOSITION_MAX_TIME_S = 60.0  # simulated; beyond it the layer is kept with a warning
+SAFETY_DT = 0.8              # GlobalStiffnessTimeStepper safety coefficient
+MAX_DT_PWAVE = 0.5           # dt never above this x PWaveTimeStep
+CONTACT_GAP_FRAC = 0.01      # projectile released this x mean radius above the grains
+REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ...
+REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)
+PREP_WEIGHT_IN_RUN = 0.5     # share of the progress bar for the deposition in "run"
+
+TRACE = bool(os.environ.get("GRAINLAB_TRACE"))
+t_start = time.time()
+progress = yc.Progress()
+warnings = []
+
+
+def warn(msg):
+    warnings.append(msg)
+    sys.stderr.write("grainlab warning: %s\n" % msg)
+    sys.stderr.flush()
+
+
+# ------------------------------------------------------------------ job
+
+job = yc.read_job()
+P = dict(DEFAULTS)
+P.update({k: v for k, v in job["params"].items() if v is not None})
+MODE = job["mode"]
+OUT = job["output_dir"]
+SPECIMEN = job.get("specimen_path")
+os.makedirs(OUT, exist_ok=True)
+if P["rolling_law"] not in ("paper", "yade"):
+    sys.stderr.write("rolling_law must be 'paper' or 'yade'\n")
+    sys.exit(yc.EXIT_BAD_INPUT)
+if P["deposition_method"] not in ("accelerated", "plain"):
+    sys.stderr.write("deposition_method must be 'accelerated' or 'plain'\n")
+    sys.exit(yc.EXIT_BAD_INPUT)
+
+LX, LY, H = [float(v) for v in P["layer_size_m"]]
+R_MEAN = float(P["mean_radius_m"])
+SPREAD = float(P["radius_spread"])
+RHO = float(P["particle_density_kg_m3"])
+V0 = float(P["impact_velocity_m_s"])
+R_P = float(P["projectile_radius_m"])
+RHO_P = float(P["projectile_density_kg_m3"])
+LAYER_KEY = yc.params_key(P, LAYER_PARAMS)
+PAPER_LAYER = (20.0, 20.0, 3.89)
+
+will_prepare = (MODE == "prepare") or not (SPECIMEN and os.path.exists(SPECIMEN))
+if MODE == "prepare":
+    PREP_SPAN, RUN_SPAN = (0.0, 1.0), None
+elif will_prepare:
+    PREP_SPAN, RUN_SPAN = (0.0, PREP_WEIGHT_IN_RUN), (PREP_WEIGHT_IN_RUN, 1.0)
+else:
+    PREP_SPAN, RUN_SPAN = None, (0.0, 1.0)
+
+BOTTOM, WALLS = 0, [0, 1, 2, 3, 4]
+
+
+class S:
+    """Mutable state reachable from PyRunner commands."""
+    phase = "prepare"
+    stage = None
+    stage_t0 = 0.0
+    sphere_ids = []
+    prep_fraction = 0.0
+    diverged = None
+    error = None
+    done = False
+    wall_height = None
+    dep_log = []
+
+
+def find_engine(cls):
+    for e in O.engines:
+        if isinstance(e, cls):
+            return e
+    raise RuntimeError("no %s in O.engines" % cls.__name__)
+
+
+def wall_material():
+    """Frictionless, no rolling resistance. A tiny alphaKr (with
+    momentRotationLaw off, so no moment ever builds) keeps kr > 0 on wall
+    contacts: the law's bendingElastEnergy() sums M^2/kr and would give
+    0/0 = NaN there."""
+    return CohFrictMat(
+        young=float(P["normal_modulus_mpa"]) * 1e6, poisson=float(P["stiffness_ratio"]),
+        density=0.0, frictionAngle=0.0, isCohesive=False, momentRotationLaw=False,
+        alphaKr=1e-12, alphaKtw=0.0, etaRoll=-1.0, etaTwist=-1.0, label="grainlab_walls")
+
+
+def layer_mass_estimate():
+    v_mean = 4.0 / 3.0 * math.pi * R_MEAN ** 3 * (1.0 + SPREAD ** 2)
+    return v_mean
+
+
+# ------------------------------------------------------------ deposition
+
+def build_scene():
+    O.reset()
+    O.tags["grainlab_kind"] = "impact"
+    O.tags["grainlab_prep_key"] = LAYER_KEY
+    O.tags["grainlab_script_format"] = yc.SCRIPT_FORMAT_VERSION
+    O.tags["grainlab_prep_params"] = json.dumps({k: P[k] for k in LAYER_PARAMS}, sort_keys=True)
+    wm = wall_material()
+    O.materials.append(wm)
+    gm = yc.grain_material(P, 0.0, 0.0, label="grainlab_grains_deposition")
+    O.materials.append(gm)
+
+    v_mean = layer_mass_estimate()
+    n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / v_mean * (1.0 + EXTRA_PARTICLES)))
+    porosities = CLOUD_POROSITY if P["deposition_method"] == "accelerated" else PLAIN_CLOUD_POROSITY
+    sp = None
+    for cloud_porosity in porosities:
+        h0 = n * v_mean / (LX * LY * (1.0 - cloud_porosity))
+        sp = pack.SpherePack()
+        got = sp.makeCloud(Vector3(0, 0, 0), Vector3(LX, LY, h0), R_MEAN, SPREAD, n, False,
+                           -1, seed=int(P["seed"]))
+        if got == n and len(sp) == n:
+            break
+    if len(sp) != n:
+        raise RuntimeError("makeCloud made %d particles instead of %d" % (len(sp), n))
+    S.cloud_height = h0
+    S.cloud_porosity = cloud_porosity
+    t = 2.0 * R_MEAN
+    top = h0 + 2 * R_MEAN
+    S.wall_height = top
+    cz = 0.5 * top
+    walls = [
+        utils.box((0.5 * LX, 0.5 * LY, -t), (0.5 * LX + 2 * t, 0.5 * LY + 2 * t, t), fixed=True,
+                  material=wm),                                            # bottom, z = 0
+        utils.box((-t, 0.5 * LY, cz), (t, 0.5 * LY + 2 * t, 0.5 * top), fixed=True, material=wm),
+        utils.box((LX + t, 0.5 * LY, cz), (t, 0.5 * LY + 2 * t, 0.5 * top), fixed=True, material=wm),
+        utils.box((0.5 * LX, -t, cz), (0.5 * LX + 2 * t, t, 0.5 * top), fixed=True, material=wm),
+        utils.box((0.5 * LX, LY + t, cz), (0.5 * LX + 2 * t, t, 0.5 * top), fixed=True, material=wm),
+    ]
+    ids = O.bodies.append(walls)
+    assert list(ids) == WALLS, ids
+    S.sphere_ids = list(sp.toSimulation(material=gm))
+    factor = ACCEL_GRAVITY_FACTOR if P["deposition_method"] == "accelerated" else 1.0
+    O.engines = engines(gravity=factor * G, damping=float(P["deposition_damping"]))
+    O.dt = MAX_DT_PWAVE * utils.PWaveTimeStep()
+    S.stage = "fall"
+    S.stage_t0 = O.time
+    S.gravity_factor = factor
+
+
+def engines(gravity, damping):
+    pwave = utils.PWaveTimeStep()
+    return [
+        ForceResetter(),
+        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()], label="collider"),
+        InteractionLoop(
+            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Box_Sphere_ScGeom6D()],
+            [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
+            [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
+                always_use_moment_law=True, useIncrementalForm=True, label="law")]),
+        GlobalStiffnessTimeStepper(active=True, timeStepUpdateInterval=50,
+                                   timestepSafetyCoefficient=SAFETY_DT,
+                                   maxDt=MAX_DT_PWAVE * pwave, defaultDt=MAX_DT_PWAVE * pwave,
+                                   label="stepper"),
+        NewtonIntegrator(damping=damping, gravity=(0, 0, -gravity), label="newton"),
+        PyRunner(iterPeriod=1, command="grainlab_impulse()", dead=True, label="grainlab_impulse"),
+        PyRunner(iterPeriod=100, command="grainlab_tick()", label="grainlab_tick"),
+        PyRunner(realPeriod=1.5, command="grainlab_progress()", label="grainlab_progress"),
+    ]
+
+
+def layer_state():
+    """(unbalanced force ratio, rms speed of the grains, max centre height)."""
+    unb = utils.unbalancedForce() if O.interactions.countReal() > 0 else 1.0
+    ek = utils.kineticEnergy()
+    v_rms = math.sqrt(2.0 * ek / S.layer_mass) if S.layer_mass > 0 else 0.0
+    return unb, v_rms
+
+
+def check_divergence_layer():
+    mn, mx = utils.aabbExtrema(centers=True)
+    tol = 4.0 * R_MEAN
+    msg = None
+    if not yc.all_finite(O.dt, *mn, *mx):
+        msg = "NaN/inf in the simulation (dt=%r)" % O.dt
+    elif mn[0] < -tol or mn[1] < -tol or mn[2] < -tol or mx[0] > LX + tol or mx[1] > LY + tol:
+        msg = "particles escaped the box: centres %s..%s" % (tuple(mn), tuple(mx))
+    elif O.dt < 1e-12:
+        msg = "time step collapsed to %r" % O.dt
+    if msg:
+        S.diverged = msg
+        O.pause()
+    return mx[2]
+
+
+def at_rest():
+    unb, v_rms = layer_state()
+    d = 2.0 * R_MEAN
+    return (unb < REST_UNBALANCED and v_rms < REST_SPEED_FRAC * math.sqrt(G * d)), unb, v_rms
+
+
+def prep_tick():
+    zmax = check_divergence_layer()
+    if S.diverged:
+        return
+    since = O.time - S.stage_t0
+    rest, unb, v_rms = at_rest()
+    if TRACE and O.iter % 1000 == 0:
+        sys.stderr.write("trace %s it=%d t=%.3f unb=%.4f vrms=%.4g zmax=%.3f dt=%.3g\n"
+                         % (S.stage, O.iter, O.time, unb, v_rms, zmax, O.dt))
+    # fraction: the top of the cloud coming down to H, then the rest criterion
+    drop = max(1e-9, S.cloud_height - H)
+    fell = min(1.0, max(0.0, (S.cloud_height - zmax) / drop))
+    if S.stage == "fall":
+        S.prep_fraction = max(S.prep_fraction, 0.7 * fell)
+    else:
+        S.prep_fraction = max(S.prep_fraction, 0.7 + 0.3 * min(1.0, max(
+            0.0, math.log10(max(unb, 1e-9)) / math.log10(REST_UNBALANCED) if unb > 0 else 1.0)))
+    if O.time > DEPOSITION_MAX_TIME_S and not rest:
+        warn("deposition not at rest after %.0f s of simulated time (unbalanced %.3g, rms speed "
+             "%.3g m/s): layer kept as it is" % (O.time, unb, v_rms))
+        rest = True
+    if not rest or since < 0.02:
+        return
+    S.dep_log.append({"stage": S.stage, "time_s": O.time, "iterations": O.iter,
+                      "wall_s": time.time() - t_start, "unbalanced": unb, "rms_speed": v_rms})
+    if S.stage == "fall" and S.gravity_factor != 1.0:
+        # at rest under amplified gravity: back to real gravity, settle again
+        find_engine(NewtonIntegrator).gravity = Vector3(0, 0, -G)
+        S.stage, S.stage_t0 = "relax", O.time
+    elif S.stage in ("fall", "relax"):
+        trim()
+        S.stage, S.stage_t0 = "settle", O.time
+    else:
+        S.stage = "deposited"
+        O.pause()
+
+
+def trim():
+    """Remove the grains whose centre lies above H - R_m: the surface is then
+    the plane z = H to within a grain."""
+    cut = H - R_MEAN
+    zc = np.array([O.bodies[i].state.pos[2] for i in S.sphere_ids])
+    if zc.max() < cut:
+        warn("the deposited layer (top centre at %.3f m) is lower than layer_size_m[2] - R_m = "
+             "%.3f m: nothing trimmed" % (zc.max(), cut))
+        return
+    remove = [i for i, z in zip(S.sphere_ids, zc) if z > cut]
+    for i in remove:
+        O.bodies.erase(i)
+    S.sphere_ids = [i for i, z in zip(S.sphere_ids, zc) if z <= cut]
+    S.layer_mass = sum(O.bodies[i].state.mass for i in S.sphere_ids)
+    S.trimmed = len(remove)
+
+
+def surface_profile():
+    """Mean height of the top of the highest grain in each R_m-wide column of
+    the central half of the layer: the layer depth actually obtained."""
+    pos = np.array([[O.bodies[i].state.pos[0], O.bodies[i].state.pos[1],
+                     O.bodies[i].state.pos[2] + O.bodies[i].shape.radius] for i in S.sphere_ids])
+    cell = 2.0 * R_MEAN
+    nx, ny = max(1, int(LX / cell)), max(1, int(LY / cell))
+    ix = np.clip((pos[:, 0] / LX * nx).astype(int), 0, nx - 1)
+    iy = np.clip((pos[:, 1] / LY * ny).astype(int), 0, ny - 1)
+    top = np.full((nx, ny), -np.inf)
+    np.maximum.at(top, (ix, iy), pos[:, 2])
+    cx0, cx1 = nx // 4, max(nx // 4 + 1, 3 * nx // 4)
+    cy0, cy1 = ny // 4, max(ny // 4 + 1, 3 * ny // 4)
+    central = top[cx0:cx1, cy0:cy1]
+    central = central[np.isfinite(central)]
+    return float(np.mean(central)), float(np.std(central))
+
+
+def layer_porosity(depth):
+    """Porosity and bulk density in the inner region, one diameter away from
+    the walls, the bottom and the surface (voxel count)."""
+    m = 2.0 * R_MEAN
+    lo = Vector3(m, m, m)
+    hi = Vector3(LX - m, LY - m, max(2 * m, depth - m))
+    try:
+        n = float(utils.voxelPorosity(200, lo, hi))
+    except Exception:
+        n = float("nan")
+    return n
+
+
+def prepare():
+    build_scene()
+    S.layer_mass = sum(O.bodies[i].state.mass for i in S.sphere_ids)
+    S.trimmed = 0
+    O.run()
+    O.wait()
+    check_error()
+    if S.diverged:
+        die_diverged()
+    radii = np.array([O.bodies[i].shape.radius for i in S.sphere_ids])
+    depth, rough = surface_profile()
+    n_inner = layer_porosity(depth)
+    vs = float(np.sum(4.0 / 3.0 * math.pi * radii ** 3))
+    n_bulk = 1.0 - vs / (LX * LY * depth)
+    weight = S.layer_mass * G
+    f_bot = -float(O.forces.f(BOTTOM)[2])
+    unb, v_rms = layer_state()
+    dep_wall = time.time() - t_start
+    if abs(depth - H) > 0.05 * H:
+        warn("layer depth obtained %.3f m differs from layer_size_m[2] = %.3f m by more than 5 %%"
+             % (depth, H))
+    paper = tuple(PAPER_LAYER)
+    smaller = LX * LY * H < 0.99 * paper[0] * paper[1] * paper[2]
+    info = {
+        "prep_key": LAYER_KEY,
+        "particle_count": len(S.sphere_ids),
+        "particles_trimmed": int(S.trimmed),
+        "layer_size_m": [LX, LY, H],
+        "layer_depth_m": depth,
+        "surface_roughness_m": rough,
+        "porosity": n_bulk,
+        "inner_porosity": n_inner,
+        "bulk_density_kg_m3": (1.0 - n_bulk) * RHO,
+        "inner_bulk_density_kg_m3": (1.0 - n_inner) * RHO if n_inner == n_inner else float("nan"),
+        "paper_bulk_density_kg_m3": 1605.0,
+        "mean_radius_m": float(radii.mean()),
+        "min_radius_m": float(radii.min()),
+        "max_radius_m": float(radii.max()),
+        "layer_weight_n": weight,
+        "static_bottom_force_n": f_bot,
+        "unbalanced_force": unb,
+        "rms_speed_m_s": v_rms,
+        "deposition_method": P["deposition_method"],
+        "deposition_damping": float(P["deposition_damping"]),
+        "deposition_gravity_factor": S.gravity_factor,
+        "cloud_porosity": S.cloud_porosity,
+        "cloud_height_m": S.cloud_height,
+        "deposition_stages": S.dep_log,
+        "deposition_iterations": int(O.iter),
+        "deposition_simulated_time_s": float(O.time),
+        "deposition_wall_time_s": dep_wall,
+        "deposition_particle_steps_per_s": len(S.sphere_ids) * O.iter / dep_wall if dep_wall else 0.0,
+        "wall_height_m": S.wall_height,
+        "smaller_than_paper": bool(smaller),
+        "scale_note": ("layer %.3g x %.3g x %.3g m (%d particles), smaller than the paper's "
+                       "20 x 20 x 3.89 m (200,000 particles): same particle size, smaller extent"
+                       % (LX, LY, H, len(S.sphere_ids))) if smaller else "paper scale",
+        "warnings": list(warnings),
+        "yade_version": yc.yade_version(),
+        "prep_params": {k: P[k] for k in LAYER_PARAMS},
+    }
+    O.tags["grainlab_specimen_info"] = json.dumps(info, sort_keys=True)
+    if SPECIMEN:
+        yc.atomic_save_scene(SPECIMEN)
+    else:
+        warn("no specimen_path given: layer not saved")
+    yc.atomic_write_json(os.path.join(OUT, "specimen.json"), info)
+    return info
+
+
+def load_layer():
+    O.load(SPECIMEN)
+    key = O.tags["grainlab_prep_key"] if "grainlab_prep_key" in O.tags.keys() else None
+    if key != LAYER_KEY:
+        raise RuntimeError(
+            "layer %s was deposited with other parameters (key %s, expected %s): %s"
+            % (SPECIMEN, key, LAYER_KEY,
+               O.tags["grainlab_prep_params"] if "grainlab_prep_params" in O.tags.keys() else "?"))
+    S.sphere_ids = [b.id for b in O.bodies if isinstance(b.shape, Sphere)]
+    info = json.loads(O.tags["grainlab_specimen_info"])
+    if len(S.sphere_ids) != int(info["particle_count"]):
+        raise RuntimeError("layer holds %d spheres, its record says %d"
+                           % (len(S.sphere_ids), info["particle_count"]))
+    S.layer_mass = sum(O.bodies[i].state.mass for i in S.sphere_ids)
+    return info
+
+
+# ------------------------------------------------------------------ impact
+
+class R:
+    """Impact state."""
+    pid = None
+    mass = None
+    inertia = None
+    z_contact = None
+    t0 = None
+    rec = None
+    impulse = 0.0          # sum of F_z dt over every step (exact, see impulse_tick)
+    impulse_time = 0.0
+    first_contact_t = None
+    last_contact_t = None
+    rest_since = None
+    at_rest = False
+    e_total0 = None
+    f_bot_static = None
+    record_every = 1
+    n_records = 0
+
+
+def place_projectile():
+    """Projectile centre above the centre of the layer, 1 % of R_m above the
+    first grain it would touch falling vertically."""
+    cx, cy = 0.5 * LX, 0.5 * LY
+    z_touch = -1e9
+    for i in S.sphere_ids:
+        b = O.bodies[i]
+        dx, dy = b.state.pos[0] - cx, b.state.pos[1] - cy
+        reach = R_P + b.shape.radius
+        d2 = dx * dx + dy * dy
+        if d2 < reach * reach:
+            z_touch = max(z_touch, b.state.pos[2] + math.sqrt(reach * reach - d2))
+    if z_touch < 0:
+        z_touch = H + R_P
+    gap = CONTACT_GAP_FRAC * R_MEAN
+    pm = yc.grain_material(dict(P, particle_density_kg_m3=RHO_P), 0.0, 0.0,
+                           label="grainlab_projectile")
+    O.materials.append(pm)
+    proj = utils.sphere((cx, cy, z_touch + gap), R_P, material=pm)
+    R.pid = O.bodies.append(proj)
+    b = O.bodies[R.pid]
+    b.state.vel = Vector3(0, 0, -V0)
+    R.mass = float(b.state.mass)
+    R.inertia = float(b.state.inertia[0])
+    R.z_contact = z_touch
+    return z_touch + gap
+
+
+def start_impact():
+    S.phase = "impact"
+    z_release = place_projectile()
+    # friction and rolling resistance of the case, on grains and projectile
+    # (the projectile gets alphaKr = beta_r R_p under the 'paper' law, i.e. the
+    # same law as a grain of its size); existing contacts updated
+    yc.apply_grain_law(P, S.sphere_ids + [R.pid], float(P["friction_angle_deg"]))
+    newton = find_engine(NewtonIntegrator)
+    newton.damping = float(P["damping"])
+    newton.gravity = Vector3(0, 0, -G)
+    stepper = find_engine(GlobalStiffnessTimeStepper)
+    stepper.active = True
+    stepper.timeStepUpdateInterval = 20
+    max_dt = float(stepper.maxDt)
+    for e in O.engines:
+        if isinstance(e, PyRunner) and e.command == "grainlab_tick()":
+            R.record_every = max(1, int(math.floor(float(P["record_interval_s"]) / max_dt + 1e-9)))
+            e.iterPeriod = R.record_every
+        if isinstance(e, PyRunner) and e.command == "grainlab_impulse()":
+            e.dead = False   # (O.engines is never reassigned once the scene exists)
+    R.law = find_engine(InteractionLoop).lawDispatcher.functors[0]
+    O.trackEnergy = True
+    O.energy.clear()
+    R.t0 = O.time
+    R.z_release = z_release
+    R.iter0 = O.iter
+    R.wall0 = time.time()
+    R.rec = {k: [] for k in (
+        "time", "projectile_force_z", "projectile_velocity_z", "projectile_penetration",
+        "bottom_force_z", "layer_kinetic_energy", "dissipated_energy", "energy_balance_error",
+        "projectile_kinetic_energy", "strain_energy", "potential_energy",
+        "friction_dissipation", "damping_dissipation", "projectile_contacts",
+        "projectile_impulse")}
+
+
+def strain_energy():
+    law = R.law
+    e = law.normElastEnergy() + law.shearElastEnergy()
+    if float(P["beta_r"]) > 0.0:
+        eb = law.bendingElastEnergy()
+        if eb == eb:
+            e += eb
+        else:
+            R.bending_nan = True
+    return e
+
+
+def energy_terms():
+    en = dict(O.energy.items())
+    b = O.bodies[R.pid]
+    v = b.state.vel
+    w = b.state.angVel
+    ek_p = 0.5 * R.mass * v.dot(v) + 0.5 * R.inertia * w.dot(w)
+    ek_all = utils.kineticEnergy()
+    es = strain_energy()
+    ep = float(en.get("gravWork", 0.0))  # = potential energy change since the release
+    fric = float(en.get("shearDissip", 0.0))
+    damp = float(en.get("nonviscDamp", 0.0))
+    return ek_all, ek_p, es, ep, fric, damp
+
+
+def impulse_tick():
+    """Every step: F_z(t) dt, the exact discrete impulse Newton applied."""
+    R.impulse += float(O.forces.f(R.pid)[2]) * O.dt
+    R.impulse_time += O.dt
+
+
+def record():
+    b = O.bodies[R.pid]
+    t = O.time - R.t0
+    fz = float(O.forces.f(R.pid)[2])
+    vz = float(b.state.vel[2])
+    z = float(b.state.pos[2])
+    fbot = -float(O.forces.f(BOTTOM)[2])
+    ek_all, ek_p, es, ep, fric, damp = energy_terms()
+    total = ek_all + es + ep + fric + damp
+    if R.e_total0 is None:
+        R.e_total0 = total
+        R.f_bot_static = fbot
+    ncont = len([i for i in O.interactions.withBody(R.pid) if i.isReal])
+    r = R.rec
+    r["time"].append(t)
+    r["projectile_force_z"].append(fz)
+    r["projectile_velocity_z"].append(vz)
+    r["projectile_penetration"].append(R.z_contact - z)
+    r["bottom_force_z"].append(fbot)
+    r["layer_kinetic_energy"].append(ek_all - ek_p)
+    r["dissipated_energy"].append(fric + damp)
+    r["energy_balance_error"].append((total - R.e_total0) / R.e_total0)
+    r["projectile_kinetic_energy"].append(ek_p)
+    r["strain_energy"].append(es)
+    r["potential_energy"].append(ep)
+    r["friction_dissipation"].append(fric)
+    r["damping_dissipation"].append(damp)
+    r["projectile_contacts"].append(ncont)
+    r["projectile_impulse"].append(R.impulse)
+    R.n_records += 1
+    return t, vz, ncont
+
+
+def impact_tick():
+    t, vz, ncont = record()
+    if ncont > 0:
+        if R.first_contact_t is None:
+            R.first_contact_t = t
+        R.last_contact_t = t
+    slow = abs(vz) < max(0.02, REST_SPEED_FRAC_V0 * V0)
+    if R.first_contact_t is not None and ncont > 0 and slow:
+        if R.rest_since is None:
+            R.rest_since = t
+        elif t - R.rest_since >= REST_WINDOW_S:
+            R.at_rest = True
+            S.done = True
+            O.pause()
+            return
+    else:
+        R.rest_since = None
+    if t >= float(P["duration_s"]):
+        S.done = True
+        O.pause()
+        return
+    if R.n_records % 50 == 0:
+        check_divergence_impact()
+
+
+def check_divergence_impact():
+    b = O.bodies[R.pid]
+    mn, mx = utils.aabbExtrema(centers=True)
+    tol = 4.0 * R_MEAN
+    msg = None
+    if not yc.all_finite(O.dt, b.state.pos[2], b.state.vel[2], *mn, *mx):
+        msg = "NaN/inf in the simulation"
+    elif mn[2] < -tol or mn[0] < -tol or mn[1] < -tol or mx[0] > LX + tol or mx[1] > LY + tol:
+        msg = "particles escaped the layer: centres %s..%s" % (tuple(mn), tuple(mx))
+    elif b.state.pos[2] < 0.0:
+        msg = "the projectile went through the bottom"
+    if msg:
+        S.diverged = msg
+        O.pause()
+
+
+# --------------------------------------------------------- engine hooks
+
+def grainlab_tick():
+    try:
+        if S.phase == "prepare":
+            prep_tick()
+        else:
+            impact_tick()
+    except Exception:
+        S.error = traceback.format_exc()
+        O.pause()
+
+
+def grainlab_impulse():
+    try:
+        impulse_tick()
+    except Exception:
+        S.error = traceback.format_exc()
+        O.pause()
+
+
+def grainlab_progress():
+    if S.phase == "prepare":
+        if PREP_SPAN is None:
+            return
+        a, b = PREP_SPAN
+        progress.emit(a + (b - a) * S.prep_fraction, "prepare", stage=S.stage)
+    else:
+        a, b = RUN_SPAN
+        t = O.time - (R.t0 or 0.0)
+        progress.emit(a + (b - a) * min(1.0, t / float(P["duration_s"])), "impact")
+
+
+builtins_ns = __import__("builtins")
+builtins_ns.grainlab_tick = grainlab_tick
+builtins_ns.grainlab_progress = grainlab_progress
+builtins_ns.grainlab_impulse = grainlab_impulse
+
+
+def die_diverged():
+    sys.stderr.write("grainlab: simulation diverged at iteration %d (t=%.4g s): %s\n"
+                     % (O.iter, O.time, S.diverged))
+    sys.stderr.flush()
+    sys.exit(yc.EXIT_DIVERGED)
+
+
+def check_error():
+    if S.error:
+        sys.stderr.write(S.error)
+        raise RuntimeError("exception inside the simulation loop (traceback above)")
+
+
+# ------------------------------------------------------------- analysis
+
+def first_above(t, y, level):
+    idx = np.nonzero(y >= level)[0]
+    return float(t[idx[0]]) if len(idx) else float("nan")
+
+
+def analyse(a, layer):
+    t = a["time"]
+    f = a["projectile_force_z"]
+    v = a["projectile_velocity_z"]
+    zpen = a["projectile_penetration"]
+    fbot = a["bottom_force_z"]
+    dfb = fbot - R.f_bot_static
+    ib = int(np.argmax(f))
+    idb = int(np.argmax(dfb))
+    m = R.mass
+    t_end = float(O.time - R.t0)
+    # impulse balance over the whole run, from the records (trapezoid) and from
+    # every step; momentum change of the projectile: m (v_end - v_release)
+    v_end = float(O.bodies[R.pid].state.vel[2])
+    dmom = m * (v_end - (-V0))
+    weight_t = m * G * R.impulse_time
+    impulse_rec = float(np.trapz(f, t))
+    ref = m * V0
+    e_bar = a["energy_balance_error"]
+    e0 = R.e_total0
+    t_boul_on = first_above(t, f, 0.05 * f[ib]) if f[ib] > 0 else float("nan")
+    t_bot_on = first_above(t, dfb, 0.05 * dfb[idb]) if dfb[idb] > 0 else float("nan")
+    wall = time.time() - R.wall0
+    n_iter = O.iter - R.iter0
+    n_part = len(S.sphere_ids)
+    # rebound: time without contact after the first contact
+    cont = a["projectile_contacts"] > 0
+    after = t >= (R.first_contact_t if R.first_contact_t is not None else t[-1])
+    flight = float(np.sum(np.diff(t)[(~cont[1:]) & after[1:]])) if len(t) > 1 else 0.0
+    attrs = {
+        "max_projectile_force": float(f[ib]),
+        "max_bottom_force_increase": float(dfb[idb]),
+        "final_penetration": float(zpen[-1]),
+        "max_penetration": float(np.max(zpen)),
+        "time_of_max_projectile_force": float(t[ib]),
+        "time_of_max_bottom_force_increase": float(t[idb]),
+        "projectile_force_onset_time": t_boul_on,
+        "bottom_force_onset_time": t_bot_on,
+        "bottom_force_lag": t_bot_on - t_boul_on,
+        "bottom_to_projectile_force_ratio": float(dfb[idb] / f[ib]) if f[ib] > 0 else float("nan"),
+        "static_bottom_force": float(R.f_bot_static),
+        "layer_weight": float(S.layer_mass * G),
+        "projectile_mass": m,
+        "projectile_kinetic_energy_at_release": 0.5 * m * V0 * V0,
+        "projectile_at_rest": bool(R.at_rest),
+        "end_time": t_end,
+        "rebound_flight_time": flight,
+        "first_contact_time": float(R.first_contact_t) if R.first_contact_t is not None else float("nan"),
+        "impulse_projectile_force": float(R.impulse),
+        "impulse_momentum_change_plus_weight": dmom + weight_t,
+        "impulse_balance_error": (float(R.impulse) - (dmom + weight_t)) / ref,
+        "impulse_balance_error_records": (impulse_rec - (dmom + weight_t)) / ref,
+        "max_abs_energy_balance_error": float(np.max(np.abs(e_bar))),
+        "final_energy_balance_error": float(e_bar[-1]),
+        "initial_total_energy": float(e0),
+        "final_dissipated_energy": float(a["dissipated_energy"][-1]),
+        "final_friction_dissipation": float(a["friction_dissipation"][-1]),
+        "final_damping_dissipation": float(a["damping_dissipation"][-1]),
+        "max_layer_kinetic_energy": float(np.max(a["layer_kinetic_energy"])),
+        "impact_damping": float(P["damping"]),
+        "layer_particle_count": n_part,
+        "layer_porosity": float(layer.get("porosity", float("nan"))),
+        "layer_inner_porosity": float(layer.get("inner_porosity", float("nan"))),
+        "layer_bulk_density": float(layer.get("bulk_density_kg_m3", float("nan"))),
+        "paper_bulk_density": 1605.0,
+        "layer_depth": float(layer.get("layer_depth_m", float("nan"))),
+        "layer_deposition_wall_time_s": float(layer.get("deposition_wall_time_s", float("nan"))),
+        "layer_deposition_method": layer.get("deposition_method", ""),
+        "smaller_than_paper": bool(layer.get("smaller_than_paper", True)),
+        "scale_note": layer.get("scale_note", ""),
+        "record_interval": float(np.max(np.diff(t))) if len(t) > 1 else float("nan"),
+        "time_step_s": float(O.dt),
+        "impact_iterations": int(n_iter),
+        "impact_wall_time_s": wall,
+        "particle_steps_per_s": n_part * n_iter / wall if wall > 0 else float("nan"),
+        "total_wall_time_s": time.time() - t_start,
+        "layer_deposited_in_this_run": bool(will_prepare),
+    }
+    if not R.at_rest:
+        warnings.append("projectile not at rest at duration_s = %.3g s (|v_z| = %.3g m/s): "
+                        "final_penetration is the position at the end" % (t_end, abs(v_end)))
+    if getattr(R, "bending_nan", False):
+        warnings.append("bending elastic energy was NaN at some records and left out of E")
+    if layer.get("smaller_than_paper", True):
+        warnings.append(layer.get("scale_note", "layer smaller than the paper's"))
+    return attrs
+
+
+# ------------------------------------------------------------------- main
+
+OUTPUT_NAMES = ("time", "projectile_force_z", "projectile_velocity_z", "projectile_penetration",
+                "bottom_force_z", "layer_kinetic_energy", "dissipated_energy",
+                "energy_balance_error", "projectile_kinetic_energy", "strain_energy",
+                "potential_energy", "friction_dissipation", "damping_dissipation",
+                "projectile_contacts", "projectile_impulse")
+
+
+def main():
+    if will_prepare:
+        layer = prepare()
+        if MODE == "run" and SPECIMEN:
+            # impact from the file just written, exactly as a later case will
+            layer = load_layer()
+    else:
+        layer = load_layer()
+    if MODE == "prepare":
+        progress.emit(1.0, "prepare", stage="done")
+        return 0
+
+    start_impact()
+    O.run(1, True)       # forces are not saved with the layer: one step, then the
+    check_error()        # reference record (E(0), static F_bot)
+    impact_tick()
+    O.run()
+    O.wait()
+    check_error()
+    if S.diverged:
+        die_diverged()
+    if not S.done:
+        raise RuntimeError("impact stopped before the projectile came to rest or duration_s")
+    arrays = {k: np.asarray(R.rec[k], dtype=np.float64) for k in OUTPUT_NAMES}
+    attrs = analyse(arrays, layer)
+    yc.atomic_save_npz(os.path.join(OUT, "result.npz"), **arrays)
+    result = {
+        "attrs": attrs,
+        "warnings": list(dict.fromkeys(list(layer.get("warnings", [])) + warnings)),
+        "yade_version": yc.yade_version(),
+        "rolling_law": P["rolling_law"],
+        "layer": layer,
+        "prep_key": LAYER_KEY,
+        "script_sha256": yc.script_sha256(SCRIPT_PATH),
+        "sign_conventions": {
+            "projectile_force_z": "contact force on the projectile, positive up, gravity excluded",
+            "bottom_force_z": "force of the layer on the bottom, positive downwards (compression)",
+            "projectile_penetration": "z at first contact minus z, positive downwards",
+        },
+    }
+    yc.atomic_write_json(os.path.join(OUT, "result.json"), result)
+    progress.emit(1.0, "impact")
+    return 0
+
+
+try:
+    rc = main()
+except SystemExit:
+    raise
+except BaseException:
+    traceback.print_exc()
+    sys.stderr.flush()
+    sys.exit(1)
+sys.stdout.flush()
+sys.exit(rc)

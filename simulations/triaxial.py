@@ -54,7 +54,7 @@ TRIAXIAL = CaseKind(
     outputs={
         "axial_strain": Variable("1", "axial strain (compression positive)"),
         "deviatoric_stress": Variable("Pa", "deviatoric stress q = σ1 − σ3"),
-        "volumetric_strain": Variable("1", "volumetric strain (dilation positive)"),
+        "volumetric_strain": Variable("1", "volumetric strain 1 − V/V0 (contraction positive)"),
         "mean_stress": Variable("Pa", "mean stress p = (σ1 + 2σ3)/3"),
         "porosity": Variable("1", "porosity"),
         "coordination_number": Variable("1", "mean coordination number"),

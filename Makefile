@@ -34,7 +34,7 @@ test: test-deps
 	.venv/bin/python -m pytest $(PYTEST_ARGS)
 
 validate-triaxial: up
-	.venv/bin/python -m bench.validate_triaxial --url $(URL) --particles $(N)
+	.venv/bin/python -m validation.triaxial --url $(URL) --particles $(N)
 
 clean: down
 	rm -rf var/

@@ -1,0 +1,1 @@
+"""Validation runs: the paper's studies through the service, reported beside the paper's claims."""

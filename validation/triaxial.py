@@ -1,0 +1,171 @@
+"""Validate the triaxial case against the paper's Fig 2 and Fig 3 by running it through the service.
+
+    make validate-triaxial N=10000        (or: python -m validation.triaxial --particles 10000)
+
+Submits the Fig 3 study (σ3 ∈ {99, 200, 300} kPa × β_r ∈ {0, 0.2}, the paper's law), one case
+with YADE's own alphaKr = 0.2 at 99 kPa (``rolling_law: yade``) and, optionally, one at half the
+strain rate; writes PNG plots and a Markdown table beside the paper's claims into ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from client.api import Client
+
+PHI_TICINO = math.radians(41.8)
+PAPER_RATIO = 2 * math.sin(PHI_TICINO) / (1 - math.sin(PHI_TICINO))  # q_peak/σ3 ≈ 4.0
+
+
+def studies(n: int, strain: float, rate_check: bool) -> list[dict]:
+    base = {"n_particles": n, "axial_strain_max": strain}
+    out = [{"name": f"validation-fig3-{n}", "kind": "triaxial", "base": base,
+            "sweep": {"grid": {"confining_pressure_kpa": [99, 200, 300], "beta_r": [0.0, 0.2]}}},
+           {"name": f"validation-yade-law-{n}", "kind": "triaxial",
+            "base": {**base, "rolling_law": "yade", "beta_r": 0.2}}]
+    if rate_check:
+        out.append({"name": f"validation-half-rate-{n}", "kind": "triaxial",
+                    "base": {**base, "beta_r": 0.2, "inertial_number": 5e-4}})
+    return out
+
+
+def _rows(client: Client, study_ids: list[int]) -> list[dict]:
+    rows = []
+    for sid in study_ids:
+        for case in client.cases(sid):
+            p, s = case["params"], case["summary"]
+            ds = client.case_dataset(case["id"])
+            rows.append({"case": case["id"], "sigma3_kpa": p["confining_pressure_kpa"], "beta_r": p["beta_r"],
+                         "law": p["rolling_law"], "inertial_number": p["inertial_number"],
+                         "q_peak_kpa": s["peak_deviatoric_stress"] / 1e3,
+                         "strain_at_peak": s["axial_strain_at_peak"],
+                         "ratio": s["peak_deviatoric_stress"] / (p["confining_pressure_kpa"] * 1e3),
+                         "final_vol_strain": float(ds["volumetric_strain"].values[-1]),
+                         "max_contraction": float(ds["volumetric_strain"].max()),
+                         "porosity": s.get("initial_porosity"), "coordination": s.get("coordination_after_consolidation"),
+                         "max_inertial": float(np.nanmax(ds["inertial_number"].values)),
+                         "median_unbalanced": float(np.nanmedian(ds["unbalanced_force"].values)),
+                         "warnings": ds.attrs.get("warnings", ""), "ds": ds})
+    return rows
+
+
+def _plot(rows: list[dict], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def panel(selected, label, name, title):
+        fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+        for r in selected:
+            ds = r["ds"]
+            a.plot(ds["axial_strain"] * 100, ds["deviatoric_stress"] / 1e3, label=label(r))
+            b.plot(ds["axial_strain"] * 100, ds["volumetric_strain"] * 100, label=label(r))
+        a.set(xlabel="axial strain [%]", ylabel="deviatoric stress q [kPa]", title=f"{title} (a)")
+        b.set(xlabel="axial strain [%]", ylabel="volumetric strain, contraction + [%]", title=f"{title} (b)")
+        for ax in (a, b):
+            ax.grid(alpha=.3)
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        return name
+
+    fig3 = [r for r in rows if r["law"] == "paper" and r["inertial_number"] == 1e-3]
+    at99 = [r for r in rows if r["sigma3_kpa"] == 99]
+    return [
+        panel([r for r in fig3 if r["sigma3_kpa"] == 99], lambda r: f"β_r = {r['beta_r']}", "fig2.png",
+              "Fig 2: 99 kPa, with and without rolling resistance"),
+        panel(sorted([r for r in fig3 if r["beta_r"] == 0.2], key=lambda r: r["sigma3_kpa"]),
+              lambda r: f"σ3 = {r['sigma3_kpa']:g} kPa", "fig3.png", "Fig 3: β_r = 0.2 at three pressures"),
+        panel(at99, lambda r: f"β_r={r['beta_r']} law={r['law']} I={r['inertial_number']:g}", "laws.png",
+              "99 kPa: paper law vs YADE's alphaKr, and the rate check"),
+    ]
+
+
+def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
+    def one(**kw):
+        return next(r for r in rows if all(r[k] == v for k, v in kw.items()))
+
+    std = {"law": "paper", "inertial_number": 1e-3}
+    with_rr, without = one(sigma3_kpa=99, beta_r=0.2, **std), one(sigma3_kpa=99, beta_r=0.0, **std)
+    drop = 1 - without["q_peak_kpa"] / with_rr["q_peak_kpa"]
+    ratios = [one(sigma3_kpa=s, beta_r=0.2, **std)["ratio"] for s in (99, 200, 300)]
+    claims = [
+        (f"q_peak/σ3 with β_r=0.2 at 99 kPa ≈ {PAPER_RATIO:.2f} (φ=41.8°), within 15 %",
+         f"{with_rr['ratio']:.2f}", abs(with_rr["ratio"] / PAPER_RATIO - 1) < 0.15),
+        ("without rolling the peak is about 40 % lower (at least 20 %)", f"{drop:.0%} lower", drop > 0.2),
+        ("without rolling the peak comes at a smaller strain (paper: ~2 %)",
+         f"{without['strain_at_peak']:.1%} vs {with_rr['strain_at_peak']:.1%}",
+         without["strain_at_peak"] < with_rr["strain_at_peak"]),
+        ("the dense specimen contracts then dilates (β_r=0.2, 99 kPa)",
+         f"max contraction {with_rr['max_contraction']:.2%}, final {with_rr['final_vol_strain']:.2%}",
+         with_rr["max_contraction"] > 0 > with_rr["final_vol_strain"]),
+        ("the peak grows in proportion to σ3 (q_peak/σ3 within 15 % across 99-300 kPa)",
+         ", ".join(f"{r:.2f}" for r in ratios), max(ratios) / min(ratios) < 1.15),
+        ("inertial number stays ≤ 1e-3 (quasi-static)", f"max {max(r['max_inertial'] for r in rows):.1e}",
+         max(r["max_inertial"] for r in rows) <= 1.05e-3),
+    ]
+    half = [r for r in rows if r["inertial_number"] == 5e-4]
+    if half:
+        change = half[0]["q_peak_kpa"] / with_rr["q_peak_kpa"] - 1
+        claims.append(("halving the strain rate changes the peak by less than 5 %", f"{change:+.1%}",
+                       abs(change) < 0.05))
+    return claims
+
+
+def report(rows: list[dict], out: Path, n: int, wall_s: float) -> Path:
+    pngs = _plot(rows, out)
+    lines = [f"# Triaxial validation at {n} particles", "",
+             f"Run through the service (`make validate-triaxial N={n}`) in {wall_s / 60:.1f} min of wall time.",
+             "", "## Against the paper's claims", "", "| claim | measured | holds |", "| --- | --- | --- |"]
+    lines += [f"| {c} | {m} | {'yes' if ok else '**no**'} |" for c, m, ok in _claims(rows)]
+    lines += ["", "## Cases", "",
+              "| case | σ3 [kPa] | β_r | law | I | q_peak [kPa] | ε_a at peak | q_peak/σ3 | final ε_v | "
+              "porosity | coordination |", "| " + " --- |" * 11]
+    for r in sorted(rows, key=lambda r: (r["law"], r["inertial_number"], r["beta_r"], r["sigma3_kpa"])):
+        lines.append(f"| {r['case']} | {r['sigma3_kpa']:g} | {r['beta_r']:g} | {r['law']} | {r['inertial_number']:g} "
+                     f"| {r['q_peak_kpa']:.0f} | {r['strain_at_peak']:.2%} | {r['ratio']:.2f} "
+                     f"| {r['final_vol_strain']:.2%} | {r['porosity'] or float('nan'):.3f} "
+                     f"| {r['coordination'] or float('nan'):.2f} |")
+    warnings = sorted({w for r in rows for w in str(r["warnings"]).split("; ") if w})
+    lines += ["", "Volumetric strain is 1 − V/V0 from the start of shear (contraction positive).", ""]
+    if warnings:
+        lines += ["Warnings recorded in the results:", ""] + [f"- {w}" for w in warnings] + [""]
+    lines += [f"![{p}]({p})" for p in pngs]
+    path = out / "README.md"
+    path.write_text("\n".join(lines) + "\n")
+    (out / "cases.json").write_text(json.dumps([{k: v for k, v in r.items() if k != "ds"} for r in rows], indent=1,
+                                               default=str))
+    return path
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--url", default="http://127.0.0.1:8000")
+    ap.add_argument("--token", default=None)
+    ap.add_argument("--particles", type=int, default=10000)
+    ap.add_argument("--strain", type=float, default=0.2, help="axial_strain_max")
+    ap.add_argument("--rate-check", action=argparse.BooleanOptionalAction, default=True)
+    ap.add_argument("--out", type=Path, default=None, help="default var/validation/triaxial-N")
+    args = ap.parse_args(argv)
+    out = args.out or Path("var/validation") / f"triaxial-{args.particles}"
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with Client(args.url, args.token) as client:
+        ids = [client.submit(spec)["id"] for spec in studies(args.particles, args.strain, args.rate_check)]
+        client.follow(ids)
+        rows = _rows(client, ids)
+    path = report(rows, out, args.particles, time.perf_counter() - t0)
+    print(f"report: {path}")
+    return path
+
+
+if __name__ == "__main__":
+    main()

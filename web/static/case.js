@@ -3,7 +3,7 @@
 const caseId = document.getElementById("case").dataset.caseId;
 const FINISHED = ["done", "failed", "cancelled"];
 const SCALE = { Pa: [1e-3, "kPa"], N: [1e-3, "kN"], J: [1e-3, "kJ"] };
-let kinds = null, plotted = false;
+let kinds = null, plotted = false, timer = null;
 
 function rows(tbody, entries) {
   document.querySelector(tbody).replaceChildren(...entries.map(([k, v]) =>
@@ -11,7 +11,7 @@ function rows(tbody, entries) {
 }
 function scaled(units) { const [f, u] = SCALE[units] || [1, units]; return { f, u: u && u !== "1" ? u : "-" }; }
 
-async function plots(kind) {
+async function plots(kind, summary) {
   const data = await grainlab.get(`/api/cases/${caseId}/curves?max_points=1000`);
   const box = document.getElementById("case-plots");
   box.replaceChildren();
@@ -29,7 +29,8 @@ async function plots(kind) {
       xaxis: { title: { text: `${coord.replaceAll("_", " ")} [${sx.u}]` } }, yaxis: { title: { text: `${name.replaceAll("_", " ")} [${sy.u}]` } },
     }), grainlab.plotConfig);
   }
-  const skip = (k) => k.startsWith("param_") || k === "case_params" || k in kind.summary;
+  // provenance: what the file says about how it was made (the summary scalars are shown above)
+  const skip = (k) => k.startsWith("param_") || k === "case_params" || k in kind.summary || k in summary;
   rows("#case-provenance tbody", Object.entries(data.attrs).filter(([k]) => !skip(k)).map(([k, v]) => [k, grainlab.fmt(v)]));
 }
 
@@ -74,8 +75,8 @@ async function load() {
   pre.textContent = log.ok ? (await log.text()) || "(empty)" : `(log unavailable: ${log.status})`;
   pre.scrollTop = pre.scrollHeight;
   await specimen(c.specimen);
-  if (c.state === "done" && !plotted) { await plots(kind); plotted = true; }
-  document.body.dataset.ready = "1";
+  if (c.state === "done" && !plotted) { await plots(kind, c.summary); plotted = true; }
+  grainlab.ready();
   return c;
 }
 
@@ -85,8 +86,9 @@ async function act(method, path, what) {
   poll();
 }
 async function poll() {
+  clearTimeout(timer);
   const c = await load();
-  if (!FINISHED.includes(c.state)) setTimeout(poll, 2000);
+  if (!FINISHED.includes(c.state)) timer = setTimeout(poll, 2000);
 }
 
 document.addEventListener("DOMContentLoaded", async () => {

@@ -132,8 +132,14 @@ const grainlab = {
     }
     return { fixed, varying };
   },
+  // Marks the page as drawn (tests and timing read data-ready and data-ready-ms).
+  ready() {
+    if (!document.body.dataset.readyMs) document.body.dataset.readyMs = String(Math.round(performance.now()));
+    document.body.dataset.ready = "1";
+  },
   plotConfig: { responsive: true, displaylogo: false, toImageButtonOptions: { format: "png", scale: 2 } },
   layout(extra) {
+    if (extra && extra.title) extra.title = Object.assign({ x: 0.01, xanchor: "left" }, extra.title);
     return Object.assign({ margin: { t: 40, r: 10, b: 60, l: 70 }, font: { size: 12 },
       legend: { orientation: "v", font: { size: 11 } }, hovermode: "closest" }, extra);
   },

@@ -42,7 +42,7 @@ async function loadStudies() {
   document.getElementById("pager").textContent = page.total ? `${state.offset + 1}–${last} of ${page.total} studies` : "0 studies";
   document.getElementById("prev").disabled = state.offset === 0;
   document.getElementById("next").disabled = last >= page.total;
-  document.body.dataset.ready = "1";
+  grainlab.ready();
 }
 
 function go() {

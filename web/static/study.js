@@ -111,19 +111,26 @@ function drawPlots() {
       showlegend: true,
     }), grainlab.plotConfig);
   });
+  const any = done.length && S.curves.get(done[0].id).volumetric_strain;
+  const note = document.getElementById("overlay-sign");
+  if (note && any) note.textContent = `The simulated volumetric strain is "${any.long_name}": give the measured one with the same sign.`;
   const pending = S.cases.length - done.length;
   document.getElementById("plot-note").textContent = done.length
     ? `${done.length} finished case${done.length > 1 ? "s" : ""} plotted${pending ? `, ${pending} not finished` : ""}.`
     : "No finished case yet: the curves appear as cases finish.";
 }
 
-async function loadCurves() {
-  const kind = S.kind, names = [kind.coordinate, ...kind.plots].join(",");
+function curvesQuery() {
+  const names = [S.kind.coordinate, ...S.kind.plots].join(",");
+  return { names, points: S.study.total > 50 ? 100 : 400 };
+}
+async function loadCurves(prefetched) {
+  const { names, points } = curvesQuery();
+  if (prefetched) for (const [id, c] of Object.entries(prefetched.cases)) S.curves.set(+id, c.variables);
   const missing = S.cases.filter((c) => c.state === "done" && !S.curves.has(c.id));
   if (!missing.length) return;
-  const points = S.cases.length > 50 ? 150 : 400;
-  if (missing.length > 3) {  // one request for many
-    const data = await grainlab.get(`/api/studies/${studyId}/curves?names=${names}&max_points=${points}`);
+  if (missing.length > 3) {  // one request for many (cached by the dashboard's endpoint)
+    const data = await grainlab.get(`/api/dashboard/studies/${studyId}/curves?names=${names}&max_points=${points}`);
     for (const [id, c] of Object.entries(data.cases)) S.curves.set(+id, c.variables);
   } else {
     await Promise.all(missing.map(async (c) => {
@@ -154,6 +161,9 @@ function sortedCases() {
 
 function drawTable() {
   const kind = S.kind, { columns } = varying(), sums = Object.keys(kind.summary);
+  const key = JSON.stringify([S.sort, S.colourBy, columns, S.cases.map((c) => [c.id, c.state, c.progress, c.summary])]);
+  if (key === S.tableKey) return;  // unchanged: keep the rows (and the keyboard focus in them)
+  S.tableKey = key;
   const heads = [["id", "Case"], ...columns.map((k) => [k, grainlab.paramLabel(k, kind.params)]), ["state", "State"], ["progress", "Progress"],
     ...sums.map((k) => [`summary:${k}`, varLabel(k, kind.summary[k])])];
   document.querySelector("#cases thead").replaceChildren(grainlab.el("tr", {},
@@ -213,8 +223,8 @@ function drawSummaryPlot() {
   const u = paramUnit(xName);
   Plotly.react(div, traces, grainlab.layout({
     title: { text: `${kind.summary[yName].long_name} against ${xName}`, font: { size: 14 } },
-    xaxis: { title: { text: `${xName.replaceAll("_", " ")} [${u || "-"}]` } },
-    yaxis: { title: { text: varLabel(yName, kind.summary[yName]) } }, showlegend: !!groupBy,
+    xaxis: { title: { text: `${xName.replaceAll("_", " ")} [${u || "-"}]` }, zeroline: false },
+    yaxis: { title: { text: varLabel(yName, kind.summary[yName]) }, zeroline: false }, showlegend: !!groupBy,
   }), grainlab.plotConfig);
 }
 
@@ -286,6 +296,7 @@ async function cancelStudy() {
   await refresh();
 }
 async function retry(ids) {
+  delete document.body.dataset.settled;
   let n = 0;
   for (const id of ids) {
     const r = await grainlab.write("POST", `/api/cases/${id}/retry`);
@@ -298,17 +309,23 @@ async function retry(ids) {
 }
 
 // ---------- refresh and live updates ----------
-async function refresh() {
-  const [study, page] = await Promise.all([grainlab.get(`/api/studies/${studyId}`), grainlab.get(`/api/studies/${studyId}/cases`)]);
+async function refresh(first = false) {
+  const { names, points } = curvesQuery();
+  const [study, page, prefetched] = await Promise.all([grainlab.get(`/api/studies/${studyId}`), grainlab.get(`/api/studies/${studyId}/cases`),
+    first && S.study.counts.done ? grainlab.get(`/api/dashboard/studies/${studyId}/curves?names=${names}&max_points=${points}`) : null]);
   S.cases = page.items;
+  performance.mark("gl-data");
   drawStudy(study);
   if (!S.setup) { setupControls(); S.setup = true; }
   drawFixed(varying().fixed);
   drawTable();
-  await loadCurves();
+  performance.mark("gl-table");
+  await loadCurves(prefetched);
+  performance.mark("gl-curves");
   drawPlots();
+  performance.mark("gl-plots");
   drawSummaryPlot();
-  document.body.dataset.ready = "1";
+  grainlab.ready();
   return study;
 }
 
@@ -331,7 +348,12 @@ function follow() {
     }
     later();
   });
-  events.addEventListener("end", () => { events.close(); events = null; live.textContent = ""; refresh(); });
+  events.addEventListener("end", async () => {
+    events.close(); events = null; live.textContent = "";
+    clearTimeout(pending);
+    await refresh();
+    document.body.dataset.settled = "1";
+  });
 }
 
 document.addEventListener("DOMContentLoaded", async () => {
@@ -362,6 +384,7 @@ document.addEventListener("DOMContentLoaded", async () => {
     S.overlay = null; document.getElementById("overlay-file").value = ""; document.getElementById("overlay-status").textContent = "";
     S.drawnKey = ""; drawPlots();
   });
-  await refresh();
+  await refresh(true);
+  if (FINISHED.includes(S.study.state)) document.body.dataset.settled = "1";
   follow();
 });

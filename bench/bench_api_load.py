@@ -1,0 +1,125 @@
+"""The API under load: p50/p99 latency of GET /api/studies/{id} and /cases for a study of 1000
+cases with 50 concurrent clients, and the time to build its dataset.nc.
+
+    .venv/bin/python -m bench.bench_api_load --cases 1000 --clients 50 --requests 2000
+
+The 1000 cases are given synthetic finished results (written through storage/, as a worker
+would) so that the dataset build is measured without running 1000 simulations.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+
+from tests.stack import ROOT, Stack
+
+from .common import record
+
+SEED_STUDY = """
+import sys, numpy as np
+from simulations import TRIAXIAL
+from simulations.study import StudySpec, expand
+from storage import cases as cs, results, files
+from storage.db import session_scope
+from storage.studies import create_study
+n = int(sys.argv[1])
+spec = StudySpec.model_validate({"name": "load", "kind": "triaxial", "base": {"n_particles": 300},
+                                 "sweep": {"grid": {"seed": list(range(n))}}})
+with session_scope() as s:
+    study = create_study(session=s, spec=spec.model_dump(mode="json"), kind_name="triaxial",
+                         swept=spec.swept(), cases=expand(spec))
+    ids = [(c.id, c.params, c.hash) for c in study.cases]
+    print(study.id)
+x = np.linspace(0, 0.2, 400)
+for cid, params, h in ids:
+    arrays = {name: np.sin(x * (1 + cid % 7)) * 1e5 for name in TRIAXIAL.outputs}
+    arrays["axial_strain"] = x
+    ds = results.build_case_dataset(kind_name="triaxial", arrays=arrays, attrs={"peak_deviatoric_stress": 1e5,
+                                    "axial_strain_at_peak": 0.05}, params=params, case_hash=h,
+                                    provenance={"yade_version": "synthetic"})
+    rel = files.case_result_path(cid, 1)
+    checksum = results.write_dataset(rel, ds)
+    with session_scope() as s:
+        a = cs.claim_case(session=s, case_id=cid, worker="bench")
+        cs.finish_case(session=s, case_id=cid, attempt_id=a.id, outcome="done", result_path=rel,
+                       checksum=checksum, summary={"peak_deviatoric_stress": 1e5, "axial_strain_at_peak": 0.05})
+"""
+
+
+async def _load(url: str, path: str, clients: int, requests: int) -> dict:
+    latencies: list[float] = []
+    per_client = max(1, requests // clients)
+
+    async def one(client: httpx.AsyncClient) -> None:
+        for _ in range(per_client):
+            t0 = time.perf_counter()
+            r = await client.get(path)
+            r.raise_for_status()
+            latencies.append((time.perf_counter() - t0) * 1000)
+
+    limits = httpx.Limits(max_connections=clients)
+    async with httpx.AsyncClient(base_url=url, limits=limits, timeout=60) as client:
+        t0 = time.perf_counter()
+        await asyncio.gather(*(one(client) for _ in range(clients)))
+        wall = time.perf_counter() - t0
+    latencies.sort()
+    return {"requests": len(latencies), "p50_ms": round(statistics.median(latencies), 1),
+            "p99_ms": round(latencies[int(0.99 * (len(latencies) - 1))], 1),
+            "throughput_per_s": round(len(latencies) / wall, 1)}
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--cases", type=int, default=1000)
+    ap.add_argument("--clients", type=int, default=50)
+    ap.add_argument("--requests", type=int, default=2000)
+    ap.add_argument("--workers", type=int, default=1, help="uvicorn worker processes")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        stack = Stack(data_dir=Path(tmp) / "stack")
+        stack.data_dir.mkdir(parents=True)
+        seeded = subprocess.run([sys.executable, "-c", SEED_STUDY, str(args.cases)], env=stack.env, cwd=ROOT,
+                                capture_output=True, text=True, check=True)
+        sid = int(seeded.stdout.split()[0])
+        if args.workers > 1:
+            stack._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
+                                 "--port", str(stack.port), "--workers", str(args.workers)])
+        else:
+            stack.start_api()
+        try:
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline:
+                try:
+                    httpx.get(f"{stack.url}/api/studies/{sid}", timeout=2).raise_for_status()
+                    break
+                except httpx.HTTPError:
+                    time.sleep(0.2)
+            result = {"cases": args.cases, "clients": args.clients, "cpus": os.cpu_count(),
+                      "get_study": asyncio.run(_load(stack.url, f"/api/studies/{sid}", args.clients, args.requests)),
+                      "get_cases": asyncio.run(_load(stack.url, f"/api/studies/{sid}/cases", args.clients,
+                                                     max(args.clients, args.requests // 20)))}
+            t0 = time.perf_counter()
+            httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
+            result["dataset_build_s"] = round(time.perf_counter() - t0, 2)
+            t0 = time.perf_counter()
+            httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
+            result["dataset_cached_s"] = round(time.perf_counter() - t0, 3)
+        finally:
+            stack.stop_all()
+    record(result, args.out)
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,33 @@
+"""The benchmarks run (at tiny scale); their figures at real scale go in bench/README.md."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from bench import bench_api_load, bench_bookkeeping, bench_overhead, bench_scaling, bench_sharing, bench_threads
+
+pytestmark = pytest.mark.slow
+
+
+def test_sharing_prepares_one_specimen_per_pressure(tmp_path, redis_url):
+    out = tmp_path / "sharing.json"
+    result = bench_sharing.main(["--particles", "300", "--strain", "0.01", "--out", str(out)])
+    assert result["state"] == "done" and result["specimens_prepared"] == 3
+    assert json.loads(out.read_text())["speedup"] > 0
+
+
+def test_overhead_and_bookkeeping_run(redis_url):
+    result = bench_overhead.main(["--particles", "300", "--strain", "0.01", "--pairs", "1"])
+    assert result["median_direct_s"] > 0 and result["median_service_s"] > 0
+    result = bench_bookkeeping.main(["--cases", "20", "--repeat", "2"])
+    assert result["submit_to_claim_s"] >= 0 and result["list_cases"]["p50_ms"] > 0
+
+
+def test_threads_scaling_and_load_run(tmp_path, redis_url):
+    assert bench_threads.main(["--particles", "300", "--cases", "2", "--strain", "0.01"])["cases_per_hour_2x1"] > 0
+    rows = bench_scaling.main(["--counts", "300", "400", "--out", str(tmp_path / "s.json")])["rows"]
+    assert all(r["s_per_1000_steps"] > 0 for r in rows) and (tmp_path / "s.png").exists()
+    load = bench_api_load.main(["--cases", "20", "--clients", "4", "--requests", "40"])
+    assert load["get_study"]["requests"] == 40 and load["dataset_build_s"] > 0

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
+import threading
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
@@ -96,21 +99,52 @@ def read_child_outputs(out_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, 
     return arrays, meta
 
 
-def curves(relative: str, names: list[str] | None = None, max_points: int = 500) -> dict[str, Any]:
-    """A result's 1-D variables as plain lists (thinned to ``max_points``), with units, for plotting."""
-    ds = open_dataset(relative)
+
+_CURVES: OrderedDict[tuple, dict[str, Any]] = OrderedDict()
+_CURVES_MAX = 4096
+_CURVES_LOCK = threading.Lock()
+
+
+def curves(relative: str, names: list[str] | None = None, max_points: int = 500,
+           checksum: str | None = None) -> dict[str, Any]:
+    """A result's 1-D variables as plain lists (thinned to ``max_points``), with units, for plotting.
+
+    Read with netCDF4 directly (no xarray import on the request path) and cached by path and
+    checksum: result files never change once written.
+    """
+    key = (relative, checksum, tuple(names or ()), max_points)
+    with _CURVES_LOCK:
+        hit = _CURVES.get(key)
+        if hit is not None:
+            _CURVES.move_to_end(key)
+            return hit
+    value = _read_curves(relative, names, max_points)
+    with _CURVES_LOCK:
+        _CURVES[key] = value
+        while len(_CURVES) > _CURVES_MAX:
+            _CURVES.popitem(last=False)
+    return value
+
+
+def _read_curves(relative: str, names: list[str] | None, max_points: int) -> dict[str, Any]:
+    import netCDF4
+
     out: dict[str, Any] = {"variables": {}, "attrs": {}}
-    dims = [d for d in ds.dims]
-    n = ds.sizes[dims[0]] if dims else 0
-    stride = max(1, -(-n // max_points))
-    wanted = list(ds.variables) if not names else [name for name in names if name in ds.variables]
-    for name in wanted:
-        var = ds[name]
-        if var.ndim != 1:
-            continue
-        values = var.values[::stride]
-        out["variables"][name] = {"units": var.attrs.get("units", ""), "long_name": var.attrs.get("long_name", name),
-                                  "values": [None if v != v else float(v) for v in values]}
-    for key, value in ds.attrs.items():
-        out["attrs"][key] = value.tolist() if hasattr(value, "tolist") else value
+    with netCDF4.Dataset(files.resolve(relative), "r") as ds:
+        ds.set_auto_mask(False)
+        dims = list(ds.dimensions)
+        n = len(ds.dimensions[dims[0]]) if dims else 0
+        stride = max(1, -(-n // max_points))
+        for name in names or list(ds.variables):
+            var = ds.variables.get(name)
+            if var is None or var.ndim != 1:
+                continue
+            attrs = set(var.ncattrs())
+            out["variables"][name] = {
+                "units": var.getncattr("units") if "units" in attrs else "",
+                "long_name": var.getncattr("long_name") if "long_name" in attrs else name,
+                "values": [float(v) if math.isfinite(v) else None for v in var[::stride].tolist()]}
+        for key in ds.ncattrs():
+            value = ds.getncattr(key)
+            out["attrs"][key] = value.tolist() if hasattr(value, "tolist") else value
     return out

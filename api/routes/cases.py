@@ -49,7 +49,7 @@ def case_curves(case_id: int, session: SessionDep, names: str = "", max_points: 
     if row.state != "done" or not row.result_path:
         raise HTTPException(409, f"case {case_id} is {row.state}; it has no result yet")
     wanted = [n for n in names.split(",") if n] or None
-    return results.curves(row.result_path, wanted, max(10, min(max_points, 5000)))
+    return results.curves(row.result_path, wanted, max(10, min(max_points, 5000)), checksum=row.checksum)
 
 
 @router.get("/{case_id}/log", response_class=PlainTextResponse, responses=NOT_FOUND)
@@ -76,7 +76,7 @@ def retry_case(case_id: int, session: SessionDep, _token: WriteToken):
     except ValueError as exc:
         raise HTTPException(409, str(exc)) from None
     session.commit()
-    dispatch.dispatch_queued({case_id})
+    dispatch.dispatch_or_defer({case_id})
     return case_public(_case(session, case_id, with_attempts=True))
 
 

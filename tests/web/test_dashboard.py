@@ -368,7 +368,7 @@ def test_pages_answer_under_a_second_for_100_cases(browser, stack, monkeypatch):
         urls = ["/", "/new", f"/studies/{study_id}", f"/cases/{ids[0]}",
                 "/api/studies?limit=25", "/api/kinds", "/api/study-files", f"/api/studies/{study_id}",
                 f"/api/studies/{study_id}/cases",
-                f"/api/dashboard/studies/{study_id}/curves?names=axial_strain,deviatoric_stress,volumetric_strain"
+                f"/api/studies/{study_id}/curves?names=axial_strain,deviatoric_stress,volumetric_strain"
                 "&max_points=150",
                 f"/api/cases/{ids[0]}", f"/api/cases/{ids[0]}/curves?max_points=1000"]
         # warm the API process up once (its first result read pays xarray's import, about a second)

@@ -130,7 +130,7 @@ async function loadCurves(prefetched) {
   const missing = S.cases.filter((c) => c.state === "done" && !S.curves.has(c.id));
   if (!missing.length) return;
   if (missing.length > 3) {  // one request for many (cached by the dashboard's endpoint)
-    const data = await grainlab.get(`/api/dashboard/studies/${studyId}/curves?names=${names}&max_points=${points}`);
+    const data = await grainlab.get(`/api/studies/${studyId}/curves?names=${names}&max_points=${points}`);
     for (const [id, c] of Object.entries(data.cases)) S.curves.set(+id, c.variables);
   } else {
     await Promise.all(missing.map(async (c) => {
@@ -312,7 +312,7 @@ async function retry(ids) {
 async function refresh(first = false) {
   const { names, points } = curvesQuery();
   const [study, page, prefetched] = await Promise.all([grainlab.get(`/api/studies/${studyId}`), grainlab.get(`/api/studies/${studyId}/cases`),
-    first && S.study.counts.done ? grainlab.get(`/api/dashboard/studies/${studyId}/curves?names=${names}&max_points=${points}`) : null]);
+    first && S.study.counts.done ? grainlab.get(`/api/studies/${studyId}/curves?names=${names}&max_points=${points}`) : null]);
   S.cases = page.items;
   performance.mark("gl-data");
   drawStudy(study);

@@ -83,41 +83,18 @@ def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
-def _param_name(loc: Sequence[Any]) -> str | None:
-    if len(loc) >= 2 and loc[0] == "base":
-        return str(loc[1])
-    if len(loc) >= 3 and loc[0] == "sweep" and loc[1] in ("grid", "zip"):
-        return str(loc[2])
-    if len(loc) >= 4 and loc[0] == "sweep" and loc[1] == "cases":
-        return str(loc[3])
-    return None
-
-
 def validate_spec(data: dict[str, Any]) -> tuple[Any, list[Any], list[dict[str, Any]]]:
     """Check a spec with the API's own models: (spec, cases, []) or (None, [], field errors)."""
     from pydantic import ValidationError
 
-    from simulations import KINDS
-    from simulations.base import allowed
-    from simulations.study import StudySpec, expand
+    from simulations.study import StudySpec, expand, field_errors
 
     try:
         spec = StudySpec.model_validate(data)
         return spec, expand(spec), []
     except ValidationError as exc:
         kind = data.get("kind")
-        model = KINDS[kind].params_model if isinstance(kind, str) and kind in KINDS else None
-        errors = []
-        for err in exc.errors():
-            loc = list(err.get("loc", ()))
-            entry: dict[str, Any] = {"loc": loc, "msg": err.get("msg", ""), "type": err.get("type", "")}
-            name = _param_name(loc)
-            if model is not None and name is not None:
-                entry["allowed"] = allowed(model, name)
-            elif loc and loc[0] in StudySpec.model_fields:
-                entry["allowed"] = allowed(StudySpec, str(loc[0]))
-            errors.append(entry)
-        return None, [], errors
+        return None, [], field_errors(exc, kind if isinstance(kind, str) else None)
 
 
 def _format_errors(errors: list[dict[str, Any]]) -> str:

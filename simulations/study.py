@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from . import KINDS, get_kind
+from .base import allowed
 
 DEFAULT_MAX_CASES = 1000
 
@@ -159,3 +160,32 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
     if errors:
         raise ValidationError.from_exception_data("StudySpec", list(errors.values()))
     return cases
+
+
+def field_errors(exc: Any, kind: str | None = None) -> list[dict[str, Any]]:
+    """A (pydantic or FastAPI) validation error as field errors naming the allowed range."""
+    model = KINDS[kind].params_model if kind in KINDS else None
+    out = []
+    for err in exc.errors():
+        loc = [p for p in err.get("loc", ()) if p != "body"]
+        entry: dict[str, Any] = {"loc": loc, "msg": err.get("msg", ""), "type": err.get("type", "")}
+        name = _param_name(loc)
+        if model is not None and name is not None:
+            entry["allowed"] = allowed(model, name)
+        elif loc and loc[0] in StudySpec.model_fields:
+            entry["allowed"] = allowed(StudySpec, str(loc[0]))
+        if entry.get("allowed"):
+            entry["msg"] = f"{entry['msg']} (allowed: {entry['allowed']})"
+        out.append(entry)
+    return out
+
+
+def _param_name(loc: list) -> str | None:
+    """The parameter named by an error location into a StudySpec."""
+    if len(loc) >= 2 and loc[0] == "base":
+        return str(loc[1])
+    if len(loc) >= 3 and loc[0] == "sweep" and loc[1] in ("grid", "zip"):
+        return str(loc[2])
+    if len(loc) >= 4 and loc[0] == "sweep" and loc[1] == "cases":
+        return str(loc[3])
+    return None

@@ -78,10 +78,13 @@ POROSITY_GUESS = 0.37        # frictionless deposit: sets the number of particle
 EXTRA_PARTICLES = 0.04       # deposited in excess, trimmed off at the target depth
 CLOUD_POROSITY = (0.66, 0.7, 0.75, 0.8, 0.85)  # loose cloud the layer falls from
 ACCEL_GRAVITY_FACTOR = 10.0  # "accelerated": gravity x10 while falling, then x1
-if os.environ.get("GRAINLAB_TRACE_GFACTOR"):   # development experiments only
-    ACCEL_GRAVITY_FACTOR = float(os.environ["GRAINLAB_TRACE_GFACTOR"])
 PLAIN_CLOUD_POROSITY = (0.8, 0.85, 0.9)  # "plain": the loose cloud a new user makes
-REST_UNBALANCED = 0.01       # deposition at rest: unbalanced force ratio below this
+FORMED_UNBALANCED = 0.1      # bed formed (end of the fall): unbalanced force ratio below
+FORMED_SPEED_FRAC = 0.02     # ... and rms speed below this x sqrt(G g d_mean)
+REST_UNBALANCED = 0.05       # layer at rest: unbalanced force ratio below this (a
+#   frictionless packing under gravity hovers at 0.01-0.04 for > 10 s of simulated
+#   time once its kinetic energy is gone and F_bot = weight to 0.1 %: measured, IMPACT.md)
+REST_BOTTOM_TOL = 0.01       # ... and |F_bot - weight| / weight below this
 REST_SPEED_FRAC = 0.01       # ... and rms speed below this x sqrt(g d_mean)
 DEPOSITION_MAX_TIME_S = 60.0  # simulated; beyond it the layer is kept with a warning
 SAFETY_DT = 0.8              # GlobalStiffnessTimeStepper safety coefficient
@@ -89,6 +92,7 @@ MAX_DT_PWAVE = 0.5           # dt never above this x PWaveTimeStep
 CONTACT_GAP_FRAC = 0.01      # projectile released this x mean radius above the grains
 REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ...
 REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)
+WALL_EXTRA_HEIGHT_M = 40.0   # lateral walls this far above the cloud (20 m/s ejecta: 20 m)
 PREP_WEIGHT_IN_RUN = 0.5     # share of the progress bar for the deposition in "run"
 
 TRACE = bool(os.environ.get("GRAINLAB_TRACE"))
@@ -152,6 +156,8 @@ class S:
     done = False
     wall_height = None
     dep_log = []
+    last_quench = 0.0
+    quenches = 0
 
 
 def find_engine(cls):
@@ -173,8 +179,8 @@ def wall_material():
 
 
 def layer_mass_estimate():
-    v_mean = 4.0 / 3.0 * math.pi * R_MEAN ** 3 * (1.0 + SPREAD ** 2)
-    return v_mean
+    """Mean particle volume of the uniform radius distribution."""
+    return 4.0 / 3.0 * math.pi * R_MEAN ** 3 * (1.0 + SPREAD ** 2)
 
 
 # ------------------------------------------------------------ deposition
@@ -206,7 +212,7 @@ def build_scene():
     S.cloud_height = h0
     S.cloud_porosity = cloud_porosity
     t = 2.0 * R_MEAN
-    top = h0 + 2 * R_MEAN
+    top = h0 + 2 * R_MEAN + WALL_EXTRA_HEIGHT_M   # ejecta must not fly over the walls
     S.wall_height = top
     cz = 0.5 * top
     walls = [
@@ -273,10 +279,19 @@ def check_divergence_layer():
     return mx[2]
 
 
-def at_rest():
+def at_rest(stage):
+    """The layer is formed (under the deposition gravity: the bed has stopped
+    falling) or at rest (under real gravity: static equilibrium)."""
     unb, v_rms = layer_state()
     d = 2.0 * R_MEAN
-    return (unb < REST_UNBALANCED and v_rms < REST_SPEED_FRAC * math.sqrt(G * d)), unb, v_rms
+    if stage == "fall":
+        ok = unb < FORMED_UNBALANCED and v_rms < FORMED_SPEED_FRAC * math.sqrt(
+            S.gravity_factor * G * d)
+    else:
+        fbot = -float(O.forces.f(BOTTOM)[2])
+        ok = (unb < REST_UNBALANCED and v_rms < REST_SPEED_FRAC * math.sqrt(G * d)
+              and abs(fbot - S.layer_mass * G) < REST_BOTTOM_TOL * S.layer_mass * G)
+    return ok, unb, v_rms
 
 
 def prep_tick():
@@ -284,7 +299,7 @@ def prep_tick():
     if S.diverged:
         return
     since = O.time - S.stage_t0
-    rest, unb, v_rms = at_rest()
+    rest, unb, v_rms = at_rest(S.stage)
     if TRACE and O.iter % 1000 == 0:
         sys.stderr.write("trace %s it=%d t=%.3f unb=%.4f vrms=%.4g zmax=%.3f dt=%.3g\n"
                          % (S.stage, O.iter, O.time, unb, v_rms, zmax, O.dt))
@@ -292,34 +307,46 @@ def prep_tick():
     drop = max(1e-9, S.cloud_height - H)
     fell = min(1.0, max(0.0, (S.cloud_height - zmax) / drop))
     if S.stage == "fall":
-        S.prep_fraction = max(S.prep_fraction, 0.7 * fell)
+        S.prep_fraction = max(S.prep_fraction, 0.6 * fell)
     else:
-        S.prep_fraction = max(S.prep_fraction, 0.7 + 0.3 * min(1.0, max(
-            0.0, math.log10(max(unb, 1e-9)) / math.log10(REST_UNBALANCED) if unb > 0 else 1.0)))
+        S.prep_fraction = max(S.prep_fraction, 0.6 + 0.4 * min(1.0, max(
+            0.0, math.log10(max(unb, 1e-9)) / math.log10(REST_UNBALANCED))))
     if O.time > DEPOSITION_MAX_TIME_S and not rest:
         warn("deposition not at rest after %.0f s of simulated time (unbalanced %.3g, rms speed "
              "%.3g m/s): layer kept as it is" % (O.time, unb, v_rms))
         rest = True
-    if not rest or since < 0.02:
+    if not rest or since < 0.05:
         return
     S.dep_log.append({"stage": S.stage, "time_s": O.time, "iterations": O.iter,
                       "wall_s": time.time() - t_start, "unbalanced": unb, "rms_speed": v_rms})
-    if S.stage == "fall" and S.gravity_factor != 1.0:
-        # at rest under amplified gravity: back to real gravity, settle again
-        find_engine(NewtonIntegrator).gravity = Vector3(0, 0, -G)
-        S.stage, S.stage_t0 = "relax", O.time
-    elif S.stage in ("fall", "relax"):
+    if S.stage == "fall":
+        # the bed is formed: trim it to the depth, real gravity, settle to rest
         trim()
+        find_engine(NewtonIntegrator).gravity = Vector3(0, 0, -G)
         S.stage, S.stage_t0 = "settle", O.time
+        quench()
     else:
         S.stage = "deposited"
         O.pause()
 
 
+def quench():
+    """Kinetic-energy quench when the bed is formed and gravity goes back to g:
+    every grain's velocity set to zero (a relaxation device, not physics)."""
+    zero = Vector3(0, 0, 0)
+    for i in S.sphere_ids:
+        st = O.bodies[i].state
+        st.vel = zero
+        st.angVel = zero
+    S.last_quench = O.time
+    S.quenches += 1
+
+
 def trim():
-    """Remove the grains whose centre lies above H - R_m: the surface is then
-    the plane z = H to within a grain."""
-    cut = H - R_MEAN
+    """Remove the grains whose centre lies above H: the solid volume left is
+    then, on average, that of a layer of depth H at the deposit's porosity
+    (grains crossing the plane z = H balance the holes below it)."""
+    cut = H
     zc = np.array([O.bodies[i].state.pos[2] for i in S.sphere_ids])
     if zc.max() < cut:
         warn("the deposited layer (top centre at %.3f m) is lower than layer_size_m[2] - R_m = "
@@ -412,6 +439,7 @@ def prepare():
         "cloud_porosity": S.cloud_porosity,
         "cloud_height_m": S.cloud_height,
         "deposition_stages": S.dep_log,
+        "deposition_quenches": S.quenches,
         "deposition_iterations": int(O.iter),
         "deposition_simulated_time_s": float(O.time),
         "deposition_wall_time_s": dep_wall,
@@ -508,6 +536,14 @@ def start_impact():
     # (the projectile gets alphaKr = beta_r R_p under the 'paper' law, i.e. the
     # same law as a grain of its size); existing contacts updated
     yc.apply_grain_law(P, S.sphere_ids + [R.pid], float(P["friction_angle_deg"]))
+    # wall contacts made during the deposition have kr = 0 (grains then had
+    # alphaKr = 0): give them a tiny kr, as new wall contacts get from the
+    # walls' alphaKr, so that bendingElastEnergy() (sum of M^2/kr) stays finite;
+    # momentRotationLaw is off on them, M stays 0
+    for w in WALLS:
+        for I in O.interactions.withBody(w):
+            if I.isReal and I.phys.kr == 0.0:
+                I.phys.kr = 1e-30
     newton = find_engine(NewtonIntegrator)
     newton.damping = float(P["damping"])
     newton.gravity = Vector3(0, 0, -G)
@@ -545,6 +581,13 @@ def strain_energy():
             e += eb
         else:
             R.bending_nan = True
+            if TRACE and not getattr(R, "traced", False):
+                R.traced = True
+                for I in O.interactions:
+                    if I.isReal and I.phys.kr == 0:
+                        sys.stderr.write("trace nan %d %d kr=%r M=%r mrl=%r %s\n" % (
+                            I.id1, I.id2, I.phys.kr, I.phys.moment_bending,
+                            I.phys.momentRotationLaw, type(O.bodies[I.id1].shape).__name__))
     return e
 
 
@@ -822,6 +865,13 @@ def main():
     if not S.done:
         raise RuntimeError("impact stopped before the projectile came to rest or duration_s")
     arrays = {k: np.asarray(R.rec[k], dtype=np.float64) for k in OUTPUT_NAMES}
+    if TRACE:
+        et = sum(0.5 * b.state.mass * b.state.vel.squaredNorm() for b in O.bodies)
+        er = sum(0.5 * b.state.angVel.dot(Vector3(b.state.inertia[0] * b.state.angVel[0],
+                 b.state.inertia[1] * b.state.angVel[1], b.state.inertia[2] * b.state.angVel[2]))
+                 for b in O.bodies)
+        sys.stderr.write("trace ke utils=%r trans=%r rot=%r energy=%r\n" % (
+            utils.kineticEnergy(), et, er, dict(O.energy.items())))
     attrs = analyse(arrays, layer)
     yc.atomic_save_npz(os.path.join(OUT, "result.npz"), **arrays)
     result = {

@@ -1,0 +1,130 @@
+"""Projectile impact on a deposited granular layer (paper section 4, Fig 5, Table 2).
+
+Parameters, outputs and script of the ``impact`` kind. Method notes: simulations/IMPACT.md.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from .base import CaseKind, MaterialParams, Variable, unit
+
+# The paper's layer: 200,000 particles of mean radius 0.1 m in 20 m × 20 m × 3.89 m.
+PAPER_LAYER_M = (20.0, 20.0, 3.89)
+PAPER_PARTICLES = 200_000
+MAX_PARTICLES = 400_000
+# what the YADE script assumes to size the deposit (scripts/impact.py POROSITY_GUESS)
+DEPOSIT_POROSITY = 0.37
+
+Length = Annotated[float, Field(gt=0.05, le=200.0)]
+
+
+def estimated_particles(layer_size_m: list[float], mean_radius_m: float, radius_spread: float) -> int:
+    """Particles the layer will hold (frictionless deposit at porosity ≈ 0.37)."""
+    lx, ly, h = layer_size_m
+    v_mean = 4.0 / 3.0 * math.pi * mean_radius_m ** 3 * (1.0 + radius_spread ** 2)
+    return int(round(lx * ly * h * (1.0 - DEPOSIT_POROSITY) / v_mean))
+
+
+class ImpactParams(MaterialParams):
+    """Parameters of an impact case; defaults are the paper's (Fig 5: R_b = 0.5 m, V = 20 m/s)."""
+
+    layer_size_m: list[Length] = Field(
+        list(PAPER_LAYER_M), min_length=3, max_length=3,
+        description="Layer [x, y, depth]; the projectile falls at the centre of x, y. The paper's "
+                    "20 × 20 × 3.89 m puts the walls 2.6 depths from the impact point. Smaller "
+                    "layers keep the particle size and shrink the extent.",
+        json_schema_extra=unit("m"))
+    projectile_radius_m: float = Field(0.5, ge=0.05, le=5.0, description="Projectile radius (5 or 7 R_m).",
+                                       json_schema_extra=unit("m", "R_b"))
+    impact_velocity_m_s: float = Field(20.0, gt=0.0, le=100.0,
+                                       description="Vertical velocity at release (downwards).",
+                                       json_schema_extra=unit("m/s", "V_z0"))
+    projectile_density_kg_m3: float = Field(
+        2600.0, ge=100.0, le=20000.0,
+        description="Projectile density: 2600 gives Table 2's E_k (68 kJ for R_b = 0.5 m at 10 m/s).",
+        json_schema_extra=unit("kg/m³", "ρ_b"))
+    duration_s: float = Field(0.5, gt=0.0, le=10.0,
+                              description="Longest simulated time after release; the run ends "
+                                          "earlier when the projectile is at rest.",
+                              json_schema_extra=unit("s", "T"))
+    damping: float = Field(
+        0.0, ge=0.0, le=0.9,
+        description="Local (non-viscous) damping during the impact. 0 by default: the paper's "
+                    "energy balance has no numerical damping term. It acts on the projectile "
+                    "too, so it breaks the impulse balance; its work is reported in "
+                    "damping_dissipation.",
+        json_schema_extra=unit("1"))
+    deposition_method: Literal["accelerated", "plain"] = Field(
+        "accelerated",
+        description="How the layer is deposited (frictionless in both): 'accelerated' drops a "
+                    "dense cloud under 10 g, trims the bed to the depth and settles it under g; "
+                    "'plain' drops a loose cloud under g (the reference, slower).")
+    deposition_damping: float = Field(0.7, ge=0.0, le=0.95,
+                                      description="Local damping during the deposition only.",
+                                      json_schema_extra=unit("1"))
+    record_interval_s: float = Field(5e-4, ge=1e-5, le=5e-4,
+                                     description="Largest time between two records.",
+                                     json_schema_extra=unit("s", "Δt_rec"))
+
+    @model_validator(mode="after")
+    def _fits(self) -> "ImpactParams":
+        lx, ly, h = self.layer_size_m
+        d = 2.0 * self.mean_radius_m
+        if h < 4.0 * d:
+            raise ValueError(f"layer_size_m: the depth {h} m must be at least 4 particle diameters "
+                             f"({4 * d:g} m)")
+        if min(lx, ly) < 2.0 * self.projectile_radius_m + 4.0 * d:
+            raise ValueError(f"layer_size_m: the layer ({lx} × {ly} m) must be wider than the "
+                             f"projectile (2 × projectile_radius_m) plus 4 particle diameters")
+        n = estimated_particles(self.layer_size_m, self.mean_radius_m, self.radius_spread)
+        if n > MAX_PARTICLES:
+            raise ValueError(f"layer_size_m: about {n} particles, more than {MAX_PARTICLES}; "
+                             f"enlarge mean_radius_m or shrink the layer")
+        if n < 100:
+            raise ValueError(f"layer_size_m: about {n} particles, fewer than 100")
+        return self
+
+
+IMPACT = CaseKind(
+    name="impact",
+    title="Projectile impact on a granular layer",
+    params_model=ImpactParams,
+    script="impact.py",
+    dimension="time",
+    coordinate="time",
+    outputs={
+        "time": Variable("s", "time since the projectile's release"),
+        "projectile_force_z": Variable("N", "vertical contact force on the projectile, upwards (F_boul)"),
+        "projectile_velocity_z": Variable("m/s", "vertical velocity of the projectile (V_z)"),
+        "projectile_penetration": Variable("m", "downward displacement of the projectile since "
+                                                "first contact (Z)"),
+        "bottom_force_z": Variable("N", "vertical force of the layer on the bottom, downwards (F_bot)"),
+        "layer_kinetic_energy": Variable("J", "kinetic energy of the layer's grains (E_k)"),
+        "dissipated_energy": Variable("J", "energy dissipated by friction and damping since release (E_d)"),
+        "energy_balance_error": Variable("1", "relative error of the energy balance (E(t) - E(0))/E(0) (Ē)"),
+    },
+    summary={
+        "max_projectile_force": Variable("N", "maximum of F_boul"),
+        "max_bottom_force_increase": Variable("N", "maximum of ΔF_bot = F_bot - F_bot at rest"),
+        "final_penetration": Variable("m", "penetration of the projectile at rest (rebounds included)"),
+        "max_penetration": Variable("m", "largest penetration"),
+        "time_of_max_projectile_force": Variable("s", "time of max F_boul"),
+        "time_of_max_bottom_force_increase": Variable("s", "time of max ΔF_bot"),
+        "bottom_force_lag": Variable("s", "onset of ΔF_bot minus onset of F_boul (5 % of their maxima)"),
+        "bottom_to_projectile_force_ratio": Variable("1", "max ΔF_bot / max F_boul"),
+        "impulse_balance_error": Variable("1", "(∫F_boul dt − m Δv − m g T)/(m V0), every step"),
+        "impulse_balance_error_records": Variable("1", "the same from the records (trapezoid)"),
+        "max_abs_energy_balance_error": Variable("1", "max |Ē|"),
+        "layer_porosity": Variable("1", "porosity of the deposited layer"),
+        "layer_bulk_density": Variable("kg/m³", "bulk density of the layer (paper: 1605)"),
+        "layer_particle_count": Variable("1", "particles in the layer"),
+    },
+    specimen_fields=("layer_size_m", "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3",
+                     "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping"),
+    plots=("projectile_force_z", "projectile_velocity_z", "projectile_penetration", "bottom_force_z",
+           "layer_kinetic_energy", "dissipated_energy", "energy_balance_error"),
+)

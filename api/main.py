@@ -10,7 +10,7 @@ from core.config import get_settings
 from simulations.study import StudySpec
 
 from .errors import request_validation_handler
-from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
+from .middleware import BodyLimit, SecurityHeaders
 from .routes import cases, meta, specimens, studies
 
 
@@ -18,10 +18,8 @@ def create_app() -> FastAPI:
     settings = get_settings()
     app = FastAPI(title="grainlab", version=__version__,
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
-    # Outermost last: every answer (a 403 or 413 included) carries the security headers.
-    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
-    app.add_middleware(SameOriginWrites, allowed=tuple(settings.allowed_origins.split(",")))
     app.add_middleware(SecurityHeaders)
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_exception_handler(RequestValidationError, request_validation_handler)
     app.include_router(meta.router)
     app.include_router(studies.router)

@@ -76,7 +76,7 @@ def retry_case(case_id: int, session: SessionDep, _token: WriteToken):
     except ValueError as exc:
         raise HTTPException(409, str(exc)) from None
     session.commit()
-    dispatch.dispatch_or_defer({case_id})
+    dispatch.dispatch_queued({case_id})
     return case_public(_case(session, case_id, with_attempts=True))
 
 

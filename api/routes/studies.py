@@ -17,7 +17,6 @@ from storage.studies import case_counts, get_study, list_studies
 from workers import dispatch
 
 from ..deps import SessionDep, SettingsDep, WriteToken, require_read
-from ..ratelimit import limit_submissions
 from ..errors import field_errors, unprocessable
 from ..schemas import CancelResult, CasePage, ErrorBody, Preview, StudyCreated, StudyPage, StudyPublic
 from ..submission import BadSpec, parse_body, store_study, validate_spec
@@ -29,9 +28,6 @@ SPEC_BODY = {"requestBody": {"required": True, "content": {
     "application/json": {"schema": {"$ref": "#/components/schemas/StudySpec"}},
     "application/yaml": {"schema": {"$ref": "#/components/schemas/StudySpec"}}}}}
 ERRORS = {401: {"model": ErrorBody}, 413: {"model": ErrorBody}, 422: {"model": ErrorBody}}
-SUBMIT_ERRORS = {**ERRORS, 429: {"model": ErrorBody, "description": "Too many submissions for this token",
-                                 "headers": {"Retry-After": {"schema": {"type": "integer"},
-                                                             "description": "seconds to wait"}}}}
 
 
 async def _read_spec(request: Request, max_bytes: int, max_cases: int):
@@ -45,8 +41,7 @@ async def _read_spec(request: Request, max_bytes: int, max_cases: int):
         raise BadSpec(field_errors(exc, data.get("kind") if isinstance(data.get("kind"), str) else None)) from None
 
 
-@router.post("", status_code=201, response_model=StudyCreated, openapi_extra=SPEC_BODY, responses=SUBMIT_ERRORS,
-             dependencies=[Depends(limit_submissions)])
+@router.post("", status_code=201, response_model=StudyCreated, openapi_extra=SPEC_BODY, responses=ERRORS)
 async def submit_study(request: Request, session: SessionDep, settings: SettingsDep, _token: WriteToken):
     """Submit a StudySpec (JSON or YAML): validate, expand the sweep, store, queue."""
     try:
@@ -55,7 +50,7 @@ async def submit_study(request: Request, session: SessionDep, settings: Settings
         return unprocessable(exc.errors)
     study = store_study(session=session, spec=spec, cases=cases)
     session.commit()  # the database is the record: queue only what is committed
-    dispatch.dispatch_or_defer({c.id for c in study.cases})
+    dispatch.dispatch_queued({c.id for c in study.cases})
     rows = [case_public(c) for c in study.cases]
     public = study_public(study, case_counts(session=session, study_ids=[study.id]))
     return StudyCreated(**public.model_dump(), cases=rows)
@@ -110,7 +105,7 @@ def study_cases(study_id: int, session: SessionDep, offset: Annotated[int, Query
 
 @router.get("/{study_id}/dataset.nc", response_class=FileResponse,
             responses={200: {"content": {"application/x-netcdf": {}}}, 404: {"model": ErrorBody},
-                       409: {"model": ErrorBody}, 503: {"model": ErrorBody}})
+                       409: {"model": ErrorBody}})
 def study_dataset(study_id: int, session: SessionDep):
     """The study's combined netCDF file: cases stacked along the swept parameters."""
     row = _study(session, study_id)
@@ -118,8 +113,6 @@ def study_dataset(study_id: int, session: SessionDep):
         relative = datasets.study_dataset(session=session, study=row)
     except datasets.DatasetUnavailable as exc:
         raise HTTPException(409, str(exc)) from None
-    except files.WriteRefused as exc:  # a full or read-only data directory: say so, not a 500
-        raise HTTPException(503, f"the study dataset could not be written: {exc}") from None
     return FileResponse(files.resolve(relative), media_type="application/x-netcdf",
                         filename=f"study-{study_id}.nc")
 

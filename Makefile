@@ -4,11 +4,12 @@
 PORT ?= $(or $(GRAINLAB_PORT),8000)
 URL := http://127.0.0.1:$(PORT)
 N ?= 10000
+RUNS ?= 3
 PYTEST_ARGS ?=
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test up down status install test-deps validate-triaxial clean
+.PHONY: demo test up down status install test-deps validate-triaxial reliability clean
 
 install:
 	@bin/stack install
@@ -32,6 +33,10 @@ test-deps: install
 
 test: test-deps
 	.venv/bin/python -m pytest $(PYTEST_ARGS)
+
+# Run tests/reliability/ RUNS times against real processes and write the table in docs/reliability.md.
+reliability: test-deps
+	.venv/bin/python -m tests.reliability.report --runs $(RUNS)
 
 validate-triaxial: up
 	.venv/bin/python -m validation.triaxial --url $(URL) --particles $(N)

@@ -6,7 +6,7 @@ import hmac
 from collections.abc import Iterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, Security, status
+from fastapi import Depends, HTTPException, Path, Query, Request, Security, status
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
@@ -48,6 +48,11 @@ def require_read(request: Request, credentials: Credentials,
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
                             headers={"WWW-Authenticate": "Bearer"})
 
+
+MAX_ID = 2**31 - 1  # ids and offsets fit the database's INTEGER on every backend (else a 500, not a 404)
+StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="A study's id")]
+CaseId = Annotated[int, Path(ge=1, le=MAX_ID, description="A case's id")]
+Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 
 SessionDep = Annotated[Session, Depends(get_session)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]

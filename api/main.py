@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from sqlalchemy.exc import DataError
 
 from core import __version__
 from core.config import get_settings
 from simulations.study import StudySpec
+from storage.files import StorageError
 
 from .errors import request_validation_handler
-from .middleware import BodyLimit, SecurityHeaders
+from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
 from .routes import cases, meta, specimens, studies
 
 
@@ -18,9 +21,14 @@ def create_app() -> FastAPI:
     settings = get_settings()
     app = FastAPI(title="grainlab", version=__version__,
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
-    app.add_middleware(SecurityHeaders)
+    # Outermost last: every answer (a 403 or 413 included) carries the security headers.
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(SameOriginWrites, allowed=tuple(settings.allowed_origins.split(",")))
+    app.add_middleware(SecurityHeaders)
     app.add_exception_handler(RequestValidationError, request_validation_handler)
+    app.add_exception_handler(OverflowError, _out_of_range)
+    app.add_exception_handler(DataError, _out_of_range)
+    app.add_exception_handler(StorageError, _refused_path)
     app.include_router(meta.router)
     app.include_router(studies.router)
     app.include_router(cases.router)
@@ -43,6 +51,20 @@ def create_app() -> FastAPI:
 
     app.openapi = openapi
     return app
+
+
+async def _out_of_range(_request, exc: Exception) -> JSONResponse:
+    """A number no column can hold (a safety net behind the routes' own bounds): the caller's error, not ours."""
+    return JSONResponse({"detail": f"a number in the request is out of range ({type(exc).__name__})"},
+                        status_code=422)
+
+
+async def _refused_path(_request, exc: Exception) -> JSONResponse:
+    """A stored path that resolves outside the data directory (a tampered database row) is never served."""
+    import logging
+
+    logging.getLogger("grainlab.api").error("refused to serve a stored path: %s", exc)
+    return JSONResponse({"detail": "this file is not available"}, status_code=404)
 
 
 ERROR_CONTENT = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}

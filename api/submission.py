@@ -23,22 +23,32 @@ class BadSpec(ValueError):
         self.errors = errors
 
 
+# libyaml's safe loader when present: the same safe constructor, 5x faster, and its parser caps nesting
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+MAX_DEPTH = 32          # a StudySpec is a few levels deep; this is ample
+MAX_NODES = 200_000     # values in the loaded tree, YAML aliases counted as often as they are used
+
+
 def parse_body(raw: bytes, content_type: str) -> dict[str, Any]:
     """JSON, or YAML (loaded safely) when the content type says so."""
     text_type = content_type.split(";")[0].strip().lower()
+    language = "YAML" if "yaml" in text_type else "JSON"
     try:
         text = raw.decode("utf-8")
-        if "yaml" in text_type:
-            data = yaml.safe_load(text)
+        if language == "YAML":
+            data = yaml.load(text, Loader=SAFE_LOADER)  # noqa: S506 - a safe loader: no tags for Python objects
         else:
             data = json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:
+        raise BadSpec([{"loc": [], "msg": f"the body is not valid {language}: nested too deeply "
+                        f"(at most {MAX_DEPTH} levels)", "type": "too_deep"}]) from None
     except (UnicodeDecodeError, ValueError, yaml.YAMLError) as exc:
-        raise BadSpec([{"loc": [], "msg": f"the body is not valid {'YAML' if 'yaml' in text_type else 'JSON'}: "
-                        f"{str(exc).splitlines()[0][:300]}", "type": "parse_error"}]) from None
+        raise BadSpec([{"loc": [], "msg": f"the body is not valid {language}: "
+                        f"{' '.join(str(exc).split())[:300]}", "type": "parse_error"}]) from None
     if not isinstance(data, dict):
         raise BadSpec([{"loc": [], "msg": "a study spec is an object with name, kind, base and sweep",
                         "type": "dict_type"}])
-    _reject_nonfinite(data, [])
+    _check_tree(data)
     return data
 
 
@@ -46,15 +56,33 @@ def _reject_constant(name: str) -> float:
     raise ValueError(f"{name} is not a number a study may contain")
 
 
-def _reject_nonfinite(value: Any, loc: list) -> None:
-    if isinstance(value, float) and not math.isfinite(value):
-        raise BadSpec([{"loc": loc, "msg": "NaN and infinite numbers are not allowed", "type": "finite_number"}])
-    if isinstance(value, dict):
-        for key, item in value.items():
-            _reject_nonfinite(item, [*loc, str(key)])
-    elif isinstance(value, list):
-        for i, item in enumerate(value):
-            _reject_nonfinite(item, [*loc, i])
+def _check_tree(data: Any) -> None:
+    """Refuse NaN/infinite numbers, and trees too deep or too large to be a study.
+
+    Iterative, with a budget: a YAML "billion laughs" (aliases of aliases) expands to 10^9 values
+    that every later step would walk; it is refused after MAX_NODES of them, in milliseconds.
+    """
+    stack: list[tuple[Any, list]] = [(data, [])]
+    seen = 0
+    while stack:
+        value, loc = stack.pop()
+        seen += 1
+        if seen > MAX_NODES:
+            raise BadSpec([{"loc": [], "msg": f"the body holds more than {MAX_NODES} values (YAML aliases "
+                            "count each time they are used)", "type": "too_large"}])
+        if len(loc) > MAX_DEPTH:
+            raise BadSpec([{"loc": loc[:MAX_DEPTH], "msg": f"nested too deeply (at most {MAX_DEPTH} levels)",
+                            "type": "too_deep"}])
+        if isinstance(value, float) and not math.isfinite(value):
+            raise BadSpec([{"loc": loc, "msg": "NaN and infinite numbers are not allowed", "type": "finite_number"}])
+        if isinstance(value, dict):
+            for key, item in value.items():
+                if not isinstance(key, str):
+                    raise BadSpec([{"loc": loc, "msg": f"keys are names (strings), not {type(key).__name__} "
+                                    f"{str(key)[:50]!r}", "type": "key_type"}])
+                stack.append((item, [*loc, key]))
+        elif isinstance(value, list):
+            stack.extend((item, [*loc, i]) for i, item in enumerate(value))
 
 
 def validate_spec(data: dict[str, Any], *, max_cases: int) -> tuple[StudySpec, list]:

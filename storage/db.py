@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from functools import lru_cache
 
-from sqlalchemy import create_engine, event
+from sqlalchemy import create_engine, event, exc
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -29,15 +31,31 @@ def make_engine(url: str) -> Engine:
     return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
 
 
+_init_lock = threading.Lock()
+
+
 @lru_cache
-def get_engine() -> Engine:
+def _engine() -> Engine:
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     engine = make_engine(settings.sqlalchemy_url)
     from .models import Base
 
-    Base.metadata.create_all(engine)
+    for attempt in range(5):  # another process (API, worker) may be creating the same tables right now
+        try:
+            Base.metadata.create_all(engine)
+            break
+        except (exc.OperationalError, exc.ProgrammingError, exc.IntegrityError):
+            if attempt == 4:
+                raise
+            time.sleep(0.2 * (attempt + 1))
     return engine
+
+
+def get_engine() -> Engine:
+    """The engine, its tables created once (threads of one process wait for the first)."""
+    with _init_lock:
+        return _engine()
 
 
 @lru_cache
@@ -61,5 +79,5 @@ def session_scope() -> Iterator[Session]:
 
 def reset_engine() -> None:
     """Forget the engine (after a fork, or when the settings changed)."""
-    get_engine.cache_clear()
+    _engine.cache_clear()
     _factory.cache_clear()

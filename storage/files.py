@@ -63,6 +63,27 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
+LOW_SPACE_BYTES = 16 << 20
+
+
+def _why(exc: OSError, where: Path) -> str:
+    """The error, plus what the filesystem says: libraries (HDF5 under netCDF) often report a full disk
+    as something else, such as 'Permission denied'."""
+    text = exc.strerror or str(exc)
+    for folder in (where, *where.parents):
+        try:
+            st = os.statvfs(folder)
+        except OSError:
+            continue
+        if st.f_flag & os.ST_RDONLY:
+            return f"{text} (the filesystem is read-only)"
+        free = st.f_bavail * st.f_frsize
+        if free < LOW_SPACE_BYTES:
+            return f"{text} (the filesystem is full: {free} bytes free)"
+        return text
+    return text
+
+
 def atomic_write(relative: str, write: Callable[[Path], None]) -> str:
     """Write a file through ``write(tmp_path)`` to a temporary name, fsync, then rename into place.
 
@@ -74,7 +95,7 @@ def atomic_write(relative: str, write: Callable[[Path], None]) -> str:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
         os.close(fd)
     except OSError as exc:
-        raise WriteRefused(f"cannot write under {relative}: {exc.strerror or exc}") from exc
+        raise WriteRefused(f"cannot write under {relative}: {_why(exc, target.parent)}") from exc
     tmp_path = Path(tmp)
     try:
         write(tmp_path)
@@ -90,7 +111,7 @@ def atomic_write(relative: str, write: Callable[[Path], None]) -> str:
         return checksum
     except OSError as exc:
         tmp_path.unlink(missing_ok=True)
-        raise WriteRefused(f"cannot write {relative}: {exc.strerror or exc}") from exc
+        raise WriteRefused(f"cannot write {relative}: {_why(exc, target.parent)}") from exc
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise

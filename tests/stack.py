@@ -30,10 +30,11 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def stack_env(data_dir: Path, queue: str, database_url: str = "", **extra: str) -> dict[str, str]:
+def stack_env(data_dir: Path, queue: str, database_url: str = "", redis_url: str = REDIS_URL,
+              **extra: str) -> dict[str, str]:
     env = dict(os.environ)
     env.update({
-        "GRAINLAB_DATA_DIR": str(data_dir), "GRAINLAB_QUEUE": queue, "GRAINLAB_REDIS_URL": REDIS_URL,
+        "GRAINLAB_DATA_DIR": str(data_dir), "GRAINLAB_QUEUE": queue, "GRAINLAB_REDIS_URL": redis_url,
         "GRAINLAB_API_TOKEN": TOKEN, "GRAINLAB_DATABASE_URL": database_url,
         "GRAINLAB_HEARTBEAT_S": "1", "GRAINLAB_STALE_AFTER_S": "10", "PYTHONUNBUFFERED": "1",
     })
@@ -48,6 +49,7 @@ class Stack:
     queue: str = field(default_factory=lambda: f"test-{uuid.uuid4().hex[:10]}")
     port: int = field(default_factory=free_port)
     extra_env: dict[str, str] = field(default_factory=dict)
+    redis_url: str = REDIS_URL
     procs: dict[str, subprocess.Popen] = field(default_factory=dict)
 
     @property
@@ -56,7 +58,7 @@ class Stack:
 
     @property
     def env(self) -> dict[str, str]:
-        return stack_env(self.data_dir, self.queue, self.database_url, **self.extra_env)
+        return stack_env(self.data_dir, self.queue, self.database_url, self.redis_url, **self.extra_env)
 
     def client(self, token: str | None = TOKEN) -> httpx.Client:
         headers = {"Authorization": f"Bearer {token}"} if token else {}

@@ -51,6 +51,23 @@ def dispatch_queued(case_ids: set[int] | None = None) -> int:
     return len(runnable) + len(to_prepare)
 
 
+def dispatch_or_defer(case_ids: set[int] | None = None) -> bool:
+    """dispatch_queued, but a broker that is down is not the caller's failure: what was committed stays
+    queued in the database and the workers' sweeper sends it once the broker is back. False if deferred."""
+    import logging
+
+    import redis
+    from kombu.exceptions import OperationalError
+
+    try:
+        dispatch_queued(case_ids)
+        return True
+    except (OperationalError, redis.RedisError, OSError) as exc:
+        logging.getLogger("grainlab.dispatch").warning("broker unavailable, %s case(s) left for the sweeper: %s",
+                                                       len(case_ids) if case_ids else "all", exc)
+        return False
+
+
 def broker_is_idle() -> bool:
     """True when no message waits in any priority level of the queue (so queued cases were lost)."""
     import redis

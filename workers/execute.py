@@ -6,6 +6,7 @@ when there is nothing (left) to do, so a redelivered message is harmless.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import shutil
@@ -39,8 +40,34 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
     kind = get_kind(kind_name)
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir)
     argv = command(kind=kind, job_path=job, threads=settings.yade_threads, launcher=settings.yade_command)
-    return run_child(argv, env=child_env(settings.yade_threads), log_path=out_dir / "yade.log",
+    return run_child([*isolation_prefix(), *argv], env=child_env(settings.yade_threads), log_path=out_dir / "yade.log",
                      time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
+
+
+@functools.lru_cache(maxsize=1)
+def isolation_prefix() -> tuple[str, ...]:
+    """How to give the YADE child a network namespace of its own.
+
+    YADE's launcher always opens an XMLRPC server on every interface (port 21000 and up; unauthenticated,
+    its ``stop()`` pauses the simulation) and a Python prompt (port 9000 and up; any local user who
+    guesses its 6-letter cookie runs code as the worker). Neither can be turned off from the command
+    line (``yade.remote.runServers()`` runs unless in MPI mode). In an empty network namespace both
+    still open, but nobody can reach them. Without the privilege for it, the child runs as before and
+    the worker says so once.
+    """
+    if os.environ.get("GRAINLAB_CHILD_NETNS", "1") == "0":
+        return ()
+    import subprocess
+
+    for prefix in (("unshare", "--net", "--"), ("unshare", "--user", "--map-root-user", "--net", "--")):
+        try:
+            if subprocess.run([*prefix, "true"], capture_output=True, timeout=10).returncode == 0:
+                return prefix
+        except (OSError, subprocess.SubprocessError):
+            continue
+    log.warning("cannot give YADE children a network namespace of their own: their XMLRPC (21000+) and "
+                "Python prompt (9000+) servers are reachable")
+    return ()
 
 
 def _status(progress: dict[str, Any] | None, started: float) -> tuple[float, dict[str, Any]]:
@@ -77,8 +104,12 @@ def run_case(case_id: int) -> None:
             return
         kind_name, params, specimen_rel = case.kind, dict(case.params), specimen.path
         attempt_id, number, case_hash = attempt.id, attempt.number, case.hash
-    out_dir = files.work_dir(f"case-{case_id:08d}-{number:03d}")
     started = time.monotonic()
+    try:
+        out_dir = files.work_dir(f"case-{case_id:08d}-{number:03d}")
+    except OSError as exc:  # the scratch area refused a write: fail with the reason, do not look "lost"
+        _finish(case_id, attempt_id, "failed", reason=f"could not create the work directory: {exc}")
+        return
 
     def on_tick(progress: dict[str, Any] | None) -> bool:
         fraction, status = _status(progress, started)
@@ -164,11 +195,19 @@ def prepare_specimen(specimen_id: str) -> None:
                                                 stale_after_s=settings.stale_after_s)
         kind_name, params = specimen.kind, dict(specimen.params)
     if not won:
+        log.info("specimen %s: not preparing it here (already ready or claimed by another worker)", specimen_id)
         dispatch.dispatch_queued()
         return
-    out_dir = files.work_dir(f"specimen-{specimen_id}")
-    target = out_dir / "specimen.yade.gz"
-    target.unlink(missing_ok=True)
+    log.info("specimen %s: PREPARING by %s", specimen_id, worker_name())
+    try:
+        out_dir = files.work_dir(f"specimen-{specimen_id}")
+        target = out_dir / "specimen.yade.gz"
+        target.unlink(missing_ok=True)
+    except OSError as exc:  # the scratch area refused a write: fail the specimen (and its cases) with it
+        with session_scope() as session:
+            specimen_store.finish_specimen(session=session, specimen_id=specimen_id, ok=False,
+                                           reason=f"could not create the work directory: {exc}")
+        return
 
     def on_tick(_progress: dict[str, Any] | None) -> bool:
         with session_scope() as session:
@@ -220,5 +259,7 @@ def sweep() -> None:
                                        outcome="failed", reason=f"{reason}; lost {lost + 1} times, not retried")
         specimen_store.reset_stale(session=session, older_than_s=settings.stale_after_s)
     if dispatch.broker_is_idle():
-        dispatch.dispatch_queued()
+        sent = dispatch.dispatch_queued()
+        if sent:
+            log.info("sweeper: the broker queue was empty; re-sent %d queued task(s) from the database", sent)
 

@@ -10,7 +10,7 @@ from storage import files, results
 from storage.studies import NotFound
 from workers import dispatch
 
-from ..deps import SessionDep, WriteToken, require_read
+from ..deps import CaseId, SessionDep, WriteToken, require_read
 from ..schemas import CancelResult, CasePublic, ErrorBody
 from ..views import case_public
 
@@ -26,14 +26,14 @@ def _case(session, case_id: int, with_attempts: bool = False):
 
 
 @router.get("/{case_id}", response_model=CasePublic, responses=NOT_FOUND)
-def case(case_id: int, session: SessionDep):
+def case(case_id: CaseId, session: SessionDep):
     """One case, with its attempts."""
     return case_public(_case(session, case_id, with_attempts=True))
 
 
 @router.get("/{case_id}/result.nc", response_class=FileResponse,
             responses={200: {"content": {"application/x-netcdf": {}}}, **NOT_FOUND, 409: {"model": ErrorBody}})
-def case_result(case_id: int, session: SessionDep):
+def case_result(case_id: CaseId, session: SessionDep):
     """The case's netCDF file."""
     row = _case(session, case_id)
     if row.state != "done" or not row.result_path:
@@ -43,7 +43,7 @@ def case_result(case_id: int, session: SessionDep):
 
 
 @router.get("/{case_id}/curves", responses={**NOT_FOUND, 409: {"model": ErrorBody}})
-def case_curves(case_id: int, session: SessionDep, names: str = "", max_points: int = 500) -> dict:
+def case_curves(case_id: CaseId, session: SessionDep, names: str = "", max_points: int = 500) -> dict:
     """The case's recorded variables as JSON lists (for plotting), with units and the file's attributes."""
     row = _case(session, case_id)
     if row.state != "done" or not row.result_path:
@@ -53,7 +53,7 @@ def case_curves(case_id: int, session: SessionDep, names: str = "", max_points: 
 
 
 @router.get("/{case_id}/log", response_class=PlainTextResponse, responses=NOT_FOUND)
-def case_log(case_id: int, session: SessionDep, lines: int = 200):
+def case_log(case_id: CaseId, session: SessionDep, lines: int = 200):
     """The tail of the YADE log of the case's last attempt."""
     row = _case(session, case_id, with_attempts=True)
     if not row.attempts:
@@ -68,7 +68,7 @@ def case_log(case_id: int, session: SessionDep, lines: int = 200):
 
 @router.post("/{case_id}/retry", response_model=CasePublic,
              responses={**NOT_FOUND, 401: {"model": ErrorBody}, 409: {"model": ErrorBody}})
-def retry_case(case_id: int, session: SessionDep, _token: WriteToken):
+def retry_case(case_id: CaseId, session: SessionDep, _token: WriteToken):
     """Run a failed or cancelled case again, as a new attempt."""
     _case(session, case_id)
     try:
@@ -76,13 +76,13 @@ def retry_case(case_id: int, session: SessionDep, _token: WriteToken):
     except ValueError as exc:
         raise HTTPException(409, str(exc)) from None
     session.commit()
-    dispatch.dispatch_queued({case_id})
+    dispatch.dispatch_or_defer({case_id})
     return case_public(_case(session, case_id, with_attempts=True))
 
 
 @router.post("/{case_id}/cancel", response_model=CancelResult,
              responses={**NOT_FOUND, 401: {"model": ErrorBody}})
-def cancel_case(case_id: int, session: SessionDep, _token: WriteToken):
+def cancel_case(case_id: CaseId, session: SessionDep, _token: WriteToken):
     """Cancel one case if it has not finished."""
     _case(session, case_id)
     return CancelResult(cancelled=case_store.cancel(session=session, case_id=case_id))

@@ -16,7 +16,8 @@ from storage.db import session_scope
 from storage.studies import case_counts, get_study, list_studies
 from workers import dispatch
 
-from ..deps import SessionDep, SettingsDep, WriteToken, require_read
+from ..deps import Offset, SessionDep, SettingsDep, StudyId, WriteToken, require_read
+from ..ratelimit import limit_submissions
 from ..errors import field_errors, unprocessable
 from ..schemas import CancelResult, CasePage, ErrorBody, Preview, StudyCreated, StudyPage, StudyPublic
 from ..submission import BadSpec, parse_body, store_study, validate_spec
@@ -28,6 +29,9 @@ SPEC_BODY = {"requestBody": {"required": True, "content": {
     "application/json": {"schema": {"$ref": "#/components/schemas/StudySpec"}},
     "application/yaml": {"schema": {"$ref": "#/components/schemas/StudySpec"}}}}}
 ERRORS = {401: {"model": ErrorBody}, 413: {"model": ErrorBody}, 422: {"model": ErrorBody}}
+SUBMIT_ERRORS = {**ERRORS, 429: {"model": ErrorBody, "description": "Too many submissions for this token",
+                                 "headers": {"Retry-After": {"schema": {"type": "integer"},
+                                                             "description": "seconds to wait"}}}}
 
 
 async def _read_spec(request: Request, max_bytes: int, max_cases: int):
@@ -41,7 +45,8 @@ async def _read_spec(request: Request, max_bytes: int, max_cases: int):
         raise BadSpec(field_errors(exc, data.get("kind") if isinstance(data.get("kind"), str) else None)) from None
 
 
-@router.post("", status_code=201, response_model=StudyCreated, openapi_extra=SPEC_BODY, responses=ERRORS)
+@router.post("", status_code=201, response_model=StudyCreated, openapi_extra=SPEC_BODY, responses=SUBMIT_ERRORS,
+             dependencies=[Depends(limit_submissions)])
 async def submit_study(request: Request, session: SessionDep, settings: SettingsDep, _token: WriteToken):
     """Submit a StudySpec (JSON or YAML): validate, expand the sweep, store, queue."""
     try:
@@ -50,7 +55,7 @@ async def submit_study(request: Request, session: SessionDep, settings: Settings
         return unprocessable(exc.errors)
     study = store_study(session=session, spec=spec, cases=cases)
     session.commit()  # the database is the record: queue only what is committed
-    dispatch.dispatch_queued({c.id for c in study.cases})
+    dispatch.dispatch_or_defer({c.id for c in study.cases})
     rows = [case_public(c) for c in study.cases]
     public = study_public(study, case_counts(session=session, study_ids=[study.id]))
     return StudyCreated(**public.model_dump(), cases=rows)
@@ -69,7 +74,7 @@ async def preview_study(request: Request, settings: SettingsDep):
 
 
 @router.get("", response_model=StudyPage)
-def studies(session: SessionDep, offset: Annotated[int, Query(ge=0)] = 0,
+def studies(session: SessionDep, offset: Offset = 0,
             limit: Annotated[int, Query(ge=1, le=500)] = 50, kind: str | None = None,
             state: str | None = None, name: Annotated[str | None, Query(max_length=200)] = None):
     """Studies, newest first, paginated and filtered by kind, state and name."""
@@ -88,14 +93,14 @@ def _study(session, study_id: int):
 
 
 @router.get("/{study_id}", response_model=StudyPublic, responses={404: {"model": ErrorBody}})
-def study(study_id: int, session: SessionDep):
+def study(study_id: StudyId, session: SessionDep):
     """A study's state, counts of cases by state and progress 0..1."""
     row = _study(session, study_id)
     return study_public(row, case_counts(session=session, study_ids=[row.id]))
 
 
 @router.get("/{study_id}/cases", response_model=CasePage, responses={404: {"model": ErrorBody}})
-def study_cases(study_id: int, session: SessionDep, offset: Annotated[int, Query(ge=0)] = 0,
+def study_cases(study_id: StudyId, session: SessionDep, offset: Offset = 0,
                 limit: Annotated[int, Query(ge=1, le=1000)] = 1000):
     """A study's cases: parameters, state, progress and summary scalars."""
     _study(session, study_id)
@@ -105,20 +110,22 @@ def study_cases(study_id: int, session: SessionDep, offset: Annotated[int, Query
 
 @router.get("/{study_id}/dataset.nc", response_class=FileResponse,
             responses={200: {"content": {"application/x-netcdf": {}}}, 404: {"model": ErrorBody},
-                       409: {"model": ErrorBody}})
-def study_dataset(study_id: int, session: SessionDep):
+                       409: {"model": ErrorBody}, 503: {"model": ErrorBody}})
+def study_dataset(study_id: StudyId, session: SessionDep):
     """The study's combined netCDF file: cases stacked along the swept parameters."""
     row = _study(session, study_id)
     try:
         relative = datasets.study_dataset(session=session, study=row)
     except datasets.DatasetUnavailable as exc:
         raise HTTPException(409, str(exc)) from None
+    except files.WriteRefused as exc:  # a full or read-only data directory: say so, not a 500
+        raise HTTPException(503, f"the study dataset could not be written: {exc}") from None
     return FileResponse(files.resolve(relative), media_type="application/x-netcdf",
                         filename=f"study-{study_id}.nc")
 
 
 @router.get("/{study_id}/curves", responses={404: {"model": ErrorBody}})
-def study_curves(study_id: int, session: SessionDep, names: str = "", max_points: int = 400) -> dict:
+def study_curves(study_id: StudyId, session: SessionDep, names: str = "", max_points: int = 400) -> dict:
     """Every finished case's curves (for the comparison plots), keyed by case id, with its point."""
     _study(session, study_id)
     rows, _ = case_store.list_cases(session=session, study_id=study_id)
@@ -133,7 +140,7 @@ def study_curves(study_id: int, session: SessionDep, names: str = "", max_points
 
 @router.post("/{study_id}/cancel", response_model=CancelResult, responses={401: {"model": ErrorBody},
                                                                           404: {"model": ErrorBody}})
-def cancel_study(study_id: int, session: SessionDep, _token: WriteToken):
+def cancel_study(study_id: StudyId, session: SessionDep, _token: WriteToken):
     """Cancel every case of the study that has not finished (running children are killed)."""
     _study(session, study_id)
     return CancelResult(cancelled=case_store.cancel(session=session, study_id=study_id))
@@ -141,7 +148,7 @@ def cancel_study(study_id: int, session: SessionDep, _token: WriteToken):
 
 @router.get("/{study_id}/events", response_class=StreamingResponse,
             responses={200: {"content": {"text/event-stream": {}}}, 404: {"model": ErrorBody}})
-async def study_events(study_id: int, session: SessionDep):
+async def study_events(study_id: StudyId, session: SessionDep):
     """Server-sent events: the study (event 'study') and each changed case (event 'case')."""
     _study(session, study_id)
     session.close()

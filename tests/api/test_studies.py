@@ -53,7 +53,7 @@ def test_writes_need_the_token(client, auth):
     ({**SPEC, "base": {"n_particles": 5}}, None, ["base", "n_particles"], "100 ≤ n_particles ≤ 200000"),
     ({**SPEC, "sweep": {"grid": {"beta_r": [0, 99]}}}, None, ["sweep", "grid", "beta_r", 1], "β_r"),
     ({**SPEC, "base": {"beta_rr": 0.1}}, None, ["base", "beta_rr"], "Extra inputs"),
-    ({**SPEC, "kind": "shear-box"}, None, ["kind"], "allowed: triaxial"),
+    ({**SPEC, "kind": "shear-box"}, None, ["kind"], "allowed: impact, triaxial"),
     ({**SPEC, "sweep": {"grid": {"seed": list(range(2000))}}}, None, ["sweep"], "at most 1000"),
     ({**SPEC, "sweep": {"zip": {"beta_r": [0, 1], "seed": [1]}}}, None, ["sweep"], "equal lengths"),
     ({"kind": "triaxial"}, None, ["name"], "required"),

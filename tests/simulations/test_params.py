@@ -30,7 +30,10 @@ def _nudge(value, attr: str, outward: bool):
 def test_every_bound_accepts_inside_and_refuses_outside(kind_name, name, attr, bound, inclusive):
     model = KINDS[kind_name].params_model
     inside = bound if inclusive else _nudge(bound, attr, outward=False)
-    model.model_validate({name: inside})
+    try:
+        model.model_validate({name: inside})
+    except ValidationError as exc:  # a rule across fields (e.g. particles per layer) may still refuse it
+        assert all(err["loc"][:1] != (name,) for err in exc.errors()), exc
     outside = _nudge(bound, attr, outward=True) if inclusive else bound
     with pytest.raises(ValidationError) as err:
         model.model_validate({name: outside})

@@ -1,0 +1,73 @@
+"""Submissions rate-limited per token: an in-process token bucket per caller.
+
+``GRAINLAB_RATE_LIMIT_PER_MIN`` submissions a minute, with bursts of as many;
+over it the API answers 429 with ``Retry-After``. The bucket is kept per API
+process (keyed by a hash of the token, never the token itself): with several
+API processes each enforces the limit on its own, which bounds the total at
+N times the rate -- enough to stop a runaway script from flooding the queue.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import threading
+import time
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request
+
+from core.config import Settings, get_settings
+
+from .deps import require_write
+
+
+class TokenBucket:
+    def __init__(self, rate_per_s: float, burst: float, clock=time.monotonic):
+        self.rate, self.burst, self.clock = rate_per_s, burst, clock
+        self._buckets: dict[str, tuple[float, float]] = {}
+        self._lock = threading.Lock()
+        self.per_min = rate_per_s * 60.0
+
+    def take(self, key: str) -> float:
+        """Take one token for ``key``: 0.0 when allowed, else the seconds until one is available."""
+        now = self.clock()
+        with self._lock:
+            tokens, last = self._buckets.get(key, (self.burst, now))
+            tokens = min(self.burst, tokens + (now - last) * self.rate)
+            if tokens >= 1.0:
+                self._buckets[key] = (tokens - 1.0, now)
+                if len(self._buckets) > 10_000:  # forget idle callers
+                    self._buckets = {k: v for k, v in self._buckets.items() if now - v[1] < 3600}
+                return 0.0
+            self._buckets[key] = (tokens, now)
+            return (1.0 - tokens) / self.rate
+
+
+def _bucket(request: Request, per_min: float) -> TokenBucket:
+    """One bucket set per application (and rate), kept on ``app.state``."""
+    with _lock:
+        bucket = getattr(request.app.state, "submit_bucket", None)
+        if bucket is None or bucket.per_min != per_min:
+            bucket = TokenBucket(per_min / 60.0, max(1.0, per_min))
+            bucket.per_min = per_min
+            request.app.state.submit_bucket = bucket
+        return bucket
+
+
+_lock = threading.Lock()
+
+
+def limit_submissions(request: Request, token: Annotated[str, Depends(require_write)],
+                      settings: Annotated[Settings, Depends(get_settings)]) -> None:
+    if settings.rate_limit_per_min <= 0:
+        return
+    key = hashlib.sha256(token.encode()).hexdigest()
+    wait = _bucket(request, settings.rate_limit_per_min).take(key)
+    if wait > 0:
+        raise HTTPException(429, f"too many submissions: at most {settings.rate_limit_per_min:g} a minute per "
+                                 f"token; retry in {math.ceil(wait)} s",
+                            headers={"Retry-After": str(math.ceil(wait))})
+
+
+SubmitLimit = Depends(limit_submissions)

@@ -1,0 +1,339 @@
+"""Security against the live stack: tokens, read tokens, no user string in a shell/path/eval, safe YAML,
+body limits (chunked too), per-token rate limit, security headers, no cross-site writes, downloads confined
+to the data directory, and YADE's own network servers out of reach."""
+
+from __future__ import annotations
+
+import ast
+import inspect
+import json
+import re
+import sqlite3
+import subprocess
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.stack import ROOT, TOKEN, Stack
+
+from .common import TINY, cases_of, raw_http, record, running_case, submit, wait_for
+
+SPEC = {"name": "sec", "kind": "triaxial", "base": {**TINY}}
+
+
+def _api_only(data_dir: Path, **env: str) -> Stack:
+    s = Stack(data_dir=data_dir, extra_env=env)
+    data_dir.mkdir(parents=True, exist_ok=True)
+    s.start_api()
+    wait_for(lambda: _answers(s), 60, "the API answering")
+    return s
+
+
+def _answers(stack: Stack) -> bool:
+    try:
+        return httpx.get(f"{stack.url}/openapi.json", timeout=2).status_code == 200
+    except httpx.HTTPError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory, redis_url):
+    """A full stack (worker + API) for the tests that run YADE."""
+    s = Stack(data_dir=tmp_path_factory.mktemp("security")).start()
+    yield s
+    s.stop_all()
+
+
+@pytest.fixture(scope="module")
+def guarded(tmp_path_factory, redis_url):
+    """The API alone, with a read token and a small submission rate (30 a minute)."""
+    s = _api_only(tmp_path_factory.mktemp("guarded"), GRAINLAB_READ_TOKEN="reader-token",
+                  GRAINLAB_RATE_LIMIT_PER_MIN="30")
+    yield s
+    s.stop_all()
+    from tests.conftest import _drop_queue
+
+    _drop_queue(s.queue)
+
+
+def _writes(stack: Stack) -> list[tuple[str, str]]:
+    doc = httpx.get(f"{stack.url}/openapi.json", timeout=10).json()
+    return [(m.upper(), p) for p, ops in doc["paths"].items() for m in ops if m in ("post", "put", "patch", "delete")]
+
+
+def _fill(path: str) -> str:
+    return re.sub(r"\{[^}]+\}", "1", path)
+
+
+def test_every_write_needs_the_write_token(guarded):
+    writes = _writes(guarded)
+    assert ("POST", "/api/studies") in writes and len(writes) >= 4
+    tried = 0
+    for method, path in writes:
+        for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": f"Bearer {TOKEN}x"},
+                        {"Authorization": f"Bearer {TOKEN[:-1]}"}, {"Authorization": "Bearer reader-token"},
+                        {"Authorization": f"Basic {TOKEN}"}, {"Cookie": f"token={TOKEN}"}):
+            r = httpx.request(method, f"{guarded.url}{_fill(path)}", headers=headers, json=SPEC, timeout=10)
+            if path == "/api/studies/preview":  # validates only, stores nothing: a read
+                assert r.status_code in (401, 200, 422), (method, path, headers, r.status_code)
+                continue
+            assert r.status_code == 401, (method, path, headers, r.status_code, r.text)
+            assert r.headers.get("www-authenticate") == "Bearer"
+            tried += 1
+    record("security", "writes without the write token (every write operation)", requests=tried, let_in=0)
+
+
+def test_tokens_are_compared_in_constant_time():
+    from api import deps
+
+    source = inspect.getsource(deps._matches)
+    assert "hmac.compare_digest" in source
+    tree = ast.parse(inspect.getsource(deps))
+    compares = [n for n in ast.walk(tree) if isinstance(n, ast.Compare)
+                and any("token" in ast.unparse(side) for side in (n.left, *n.comparators))]
+    assert not compares, [ast.unparse(c) for c in compares]  # no `token == expected` anywhere
+
+
+def test_a_read_token_can_be_required(guarded):
+    paths = ["/api/studies", "/api/studies/1", "/api/studies/1/cases", "/api/cases/1", "/api/cases/1/result.nc",
+             "/api/studies/1/dataset.nc", "/api/cases/1/log"]
+    for path in paths:
+        assert httpx.get(f"{guarded.url}{path}").status_code == 401, path
+        assert httpx.get(f"{guarded.url}{path}", headers={"Authorization": "Bearer nope"}).status_code == 401
+    ok = {"Authorization": "Bearer reader-token"}
+    assert httpx.get(f"{guarded.url}/api/studies", headers=ok).status_code == 200
+    assert httpx.get(f"{guarded.url}/api/studies?token=reader-token").status_code == 200  # browser downloads
+    assert httpx.get(f"{guarded.url}/api/studies", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+    assert httpx.get(f"{guarded.url}/api/health").status_code in (200, 503)  # health stays open for probes
+    record("security", "reads without the read token (when one is set)", requests=len(paths) * 2, let_in=0)
+
+
+def test_submissions_are_rate_limited_per_token(guarded):
+    headers = {"Authorization": f"Bearer {TOKEN}"}
+    # unauthenticated requests are refused before the bucket: they cannot drain it
+    for _ in range(40):
+        assert httpx.post(f"{guarded.url}/api/studies", json=SPEC).status_code == 401
+    codes = []
+    with httpx.Client(base_url=guarded.url, headers=headers, timeout=30) as c:
+        for i in range(35):
+            r = c.post("/api/studies", json={**SPEC, "name": f"burst {i}"})
+            codes.append(r.status_code)
+            if r.status_code == 429:
+                limited = r
+        assert codes.count(201) == 30 and codes[30:] == [429] * 5, codes
+        wait = int(limited.headers["retry-after"])
+        assert 1 <= wait <= 3 and "at most 30 a minute" in limited.json()["detail"]
+        time.sleep(wait + 0.2)
+        assert c.post("/api/studies", json={**SPEC, "name": "after the wait"}).status_code == 201
+        # reads are not limited
+        assert all(c.get("/api/studies?limit=1").status_code == 200 for _ in range(20))
+    record("security", "submission flood (35 in a burst, limit 30/min)", requests=35, let_in=30, limited=5)
+
+
+def test_token_bucket_refills_at_the_configured_rate():
+    from api.ratelimit import TokenBucket
+
+    now = [0.0]
+    bucket = TokenBucket(rate_per_s=1.0, burst=3, clock=lambda: now[0])
+    assert [bucket.take("a") for _ in range(3)] == [0.0, 0.0, 0.0]
+    assert bucket.take("a") == pytest.approx(1.0)
+    assert bucket.take("b") == 0.0  # another token has its own bucket
+    now[0] = 2.5
+    assert bucket.take("a") == 0.0 and bucket.take("a") == 0.0 and bucket.take("a") > 0
+
+
+def test_yaml_is_loaded_safely(live, tmp_path):
+    marker = tmp_path / "pwned"
+    bodies = [f"!!python/object/apply:os.system ['touch {marker}']\n",
+              f"name: x\nkind: triaxial\nbase: !!python/object/apply:os.system ['touch {marker}']\n",
+              "name: !!python/name:os.system x\nkind: triaxial\n",
+              f"name: x\nkind: triaxial\ndescription: !!python/object/new:subprocess.Popen [['touch', '{marker}']]\n"]
+    for body in bodies:
+        with live.client() as c:
+            r = c.post("/api/studies", content=body, headers={"Content-Type": "application/yaml"})
+        assert r.status_code == 422, r.text
+        assert "python/" in json.dumps(r.json()), r.text
+    assert not marker.exists()
+    from api import submission
+
+    assert "yaml.load(" not in inspect.getsource(submission).replace("yaml.load(text, Loader=SAFE_LOADER)", "")
+    assert submission.SAFE_LOADER.__name__ in ("CSafeLoader", "SafeLoader")
+    record("security", "YAML with Python tags", requests=len(bodies), let_in=0)
+
+
+def test_no_user_string_reaches_a_shell_a_path_or_eval(live, tmp_path):
+    """Shell metacharacters, path pieces and code in every free-text field: the study runs, nothing happens."""
+    marker = tmp_path / "pwned"
+    nasty = f"$(touch {marker}) `touch {marker}`; touch {marker} | touch {marker} && ../../../tmp/x " \
+            f"__import__('os').system('touch {marker}') {{{{7*7}}}} %s %n ' \" \\ \n\t"
+    study = submit(live, name="x (a) + b: c, d. -e", description=nasty)
+    assert live.wait_study(study["id"], timeout=180)["state"] == "done"
+    for name in (f"a;touch {marker}", "a$(id)", "../etc", "a/b", "a`id`", "a|b", "a\nb"):
+        with live.client() as c:
+            assert c.post("/api/studies", json={**SPEC, "name": name}).status_code == 422, name
+    assert not marker.exists()
+    # files are named by ids and hashes only: no user string became part of a path
+    for path in live.data_dir.rglob("*"):
+        rel = str(path.relative_to(live.data_dir))
+        assert re.fullmatch(r"[\w./-]+", rel), rel
+        assert "touch" not in rel and "(" not in rel
+    # the child's inputs are a data file; its argv holds paths made by grainlab alone
+    from simulations import get_kind
+    from simulations.runner import command
+
+    argv = command(kind=get_kind("triaxial"), job_path=Path("/data/work/case-00000001-001/job.json"))
+    assert argv[:2] == ["yade", "-n"] and all(" " not in a for a in argv)
+    for module in ("workers/child.py", "workers/execute.py", "simulations/runner.py"):
+        assert "shell=True" not in (ROOT / module).read_text()
+    record("security", "shell/path/code injection through study fields", requests=8, let_in=0)
+
+
+def test_no_eval_exec_or_shell_anywhere_in_the_service():
+    pattern = re.compile(r"\b(eval|exec)\(|shell=True|os\.system\(|os\.popen\(|pickle\.loads?\(|yaml\.load\((?!text, Loader=SAFE_LOADER)")
+    offenders = []
+    for folder in ("api", "workers", "storage", "simulations", "core", "client", "web"):
+        for path in (ROOT / folder).rglob("*.py"):
+            for n, line in enumerate(path.read_text().splitlines(), 1):
+                if pattern.search(line) and not line.lstrip().startswith("#"):
+                    offenders.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert not offenders, offenders
+
+
+def test_chunked_bodies_without_a_length_are_capped(live):
+    """A body sent chunked (no Content-Length) is counted as it arrives and refused past the limit."""
+    head = (b"POST /api/studies HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer " + TOKEN.encode() +
+            b"\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n")
+    chunk = b"x" * 65536
+    chunks = [b"%x\r\n" % len(chunk) + chunk + b"\r\n" for _ in range(200)]  # 13 MB, far over the 1 MB limit
+    t0 = time.monotonic()
+    status, answer = raw_http(live, head, chunks + [b"0\r\n\r\n"])
+    assert status == 413, answer[:300]
+    assert b"at most" in answer and b"x-content-type-options" in answer.lower()
+    assert time.monotonic() - t0 < 15
+    # a chunked body under the limit is read normally
+    body = json.dumps({**SPEC, "name": "chunked"}).encode()
+    status, answer = raw_http(live, head, [b"%x\r\n" % len(body) + body + b"\r\n", b"0\r\n\r\n"])
+    assert status == 201, answer[:500]
+    with live.client() as c:  # the API is still serving
+        assert c.get("/api/studies?limit=1").status_code == 200
+    record("security", "oversized bodies (declared and chunked)", requests=2, let_in=0)
+
+
+def test_security_headers_on_every_kind_of_answer(live):
+    from api.middleware import HEADERS
+
+    study = submit(live, name="headers")
+    live.wait_study(study["id"], timeout=180)
+    case_id = study["cases"][0]["id"]
+    answers = {
+        "dashboard": httpx.get(f"{live.url}/"),
+        "json": httpx.get(f"{live.url}/api/studies"),
+        "404": httpx.get(f"{live.url}/api/studies/999999"),
+        "422": httpx.get(f"{live.url}/api/studies?limit=0"),
+        "401": httpx.post(f"{live.url}/api/studies", json=SPEC),
+        "413": httpx.post(f"{live.url}/api/studies", content=b"x" * 1_100_000),
+        "403": httpx.post(f"{live.url}/api/studies", json=SPEC, headers={"Origin": "https://evil.example"}),
+        "netcdf": httpx.get(f"{live.url}/api/cases/{case_id}/result.nc"),
+        "openapi": httpx.get(f"{live.url}/openapi.json"),
+    }
+    for what, r in answers.items():
+        for key, value in HEADERS.items():
+            assert r.headers.get(key) == value, (what, r.status_code, key, r.headers.get(key))
+    assert answers["netcdf"].status_code == 200
+    assert "frame-ancestors 'none'" in answers["dashboard"].headers["content-security-policy"]
+
+
+def test_no_cross_site_writes(live):
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    for origin in ("https://evil.example", "http://127.0.0.1.evil.example", "null", f"http://localhost:{live.port}"):
+        r = httpx.post(f"{live.url}/api/studies", json=SPEC, headers={**auth, "Origin": origin})
+        assert r.status_code == 403 and "cross-site" in r.json()["detail"], (origin, r.status_code)
+    # the dashboard's own origin may write (with the token), and so may clients that send no Origin
+    r = httpx.post(f"{live.url}/api/studies/preview", json=SPEC, headers={**auth, "Origin": live.url})
+    assert r.status_code == 200, r.text
+    # no CORS: a foreign page cannot read answers nor preflight a write
+    pre = httpx.options(f"{live.url}/api/studies", headers={"Origin": "https://evil.example",
+                                                            "Access-Control-Request-Method": "POST",
+                                                            "Access-Control-Request-Headers": "authorization"})
+    assert "access-control-allow-origin" not in pre.headers
+    got = httpx.get(f"{live.url}/api/studies", headers={"Origin": "https://evil.example"})
+    assert "access-control-allow-origin" not in got.headers
+    # a cookie is never a credential (so a forged form post carries none)
+    r = httpx.post(f"{live.url}/api/studies", data={"name": "x"}, headers={"Cookie": f"token={TOKEN}"})
+    assert r.status_code == 401
+    record("security", "cross-site writes (foreign Origin, cookies, CORS preflight)", requests=7, let_in=0)
+
+
+def test_downloads_cannot_escape_the_data_directory(live, tmp_path):
+    from core.config import get_settings
+    from storage import files
+
+    study = submit(live, name="escape")
+    assert live.wait_study(study["id"], timeout=180)["state"] == "done"
+    case = cases_of(live, study["id"])[0]
+    # through the URL: ids are integers, so no path can be spelled
+    for path in ("/api/cases/..%2F..%2Fetc%2Fpasswd/result.nc", "/api/cases/1%2F..%2F..%2Fetc/result.nc",
+                 "/api/studies/..%2F..%2F/dataset.nc", "/api/cases/%2Fetc%2Fpasswd/log",
+                 "/api/study-files/..%2F..%2Fetc%2Fpasswd", "/api/study-files/%2Fetc%2Fpasswd",
+                 "/static/..%2F..%2F..%2F..%2Fetc%2Fpasswd", "/static/../../../../etc/passwd"):
+        r = httpx.get(f"{live.url}{path}", headers={"Authorization": f"Bearer {TOKEN}"})
+        assert r.status_code in (404, 422, 400), (path, r.status_code)
+        assert b"root:" not in r.content
+    # through a tampered database row: the stored path is resolved inside the data directory or refused
+    db = sqlite3.connect(live.data_dir / "grainlab.sqlite", timeout=30)
+    original = db.execute("SELECT result_path FROM cases WHERE id=?", (case["id"],)).fetchone()[0]
+    outside = tmp_path / "secret.txt"
+    outside.write_text("root:x:0:0 secret\n")
+    (live.data_dir / "results" / "link-out").symlink_to(outside)
+    try:
+        for bad in ("../../../../../../etc/passwd", "/etc/passwd", "results/link-out", str(outside)):
+            db.execute("UPDATE cases SET result_path=? WHERE id=?", (bad, case["id"]))
+            db.commit()
+            r = httpx.get(f"{live.url}/api/cases/{case['id']}/result.nc")
+            assert r.status_code == 404 and b"root:" not in r.content, (bad, r.status_code)
+    finally:
+        db.execute("UPDATE cases SET result_path=? WHERE id=?", (original, case["id"]))
+        db.commit()
+        db.close()
+    assert httpx.get(f"{live.url}/api/cases/{case['id']}/result.nc").status_code == 200
+    # and storage.files.resolve itself
+    import os
+
+    os.environ["GRAINLAB_DATA_DIR"] = str(live.data_dir)
+    get_settings.cache_clear()
+    try:
+        for bad in ("../x", "/etc/passwd", "results/../../x", "results/link-out"):
+            with pytest.raises(files.StorageError):
+                files.resolve(bad)
+        with pytest.raises(files.StorageError):
+            files.specimen_path("../../x")
+    finally:
+        os.environ.pop("GRAINLAB_DATA_DIR")
+        get_settings.cache_clear()
+    record("security", "downloads escaping the data directory (URLs, tampered rows, symlinks)", requests=12,
+           let_in=0)
+
+
+def _listening_ports(pid: int) -> set[int]:
+    out = subprocess.run(["ss", "-Htlnp"], capture_output=True, text=True).stdout
+    return {int(line.split()[3].rsplit(":", 1)[1]) for line in out.splitlines() if f"pid={pid}," in line}
+
+
+def test_yade_childrens_servers_are_out_of_reach(live):
+    """YADE always opens an XMLRPC server (21000+, on every interface, unauthenticated) and a Python prompt
+    (9000+); the worker runs each child in a network namespace of its own, where nothing can reach them."""
+    from workers.execute import isolation_prefix
+
+    if not isolation_prefix():
+        pytest.skip("no privilege for network namespaces here: the ports stay open (see docs/reliability.md)")
+    study = submit(live, {"axial_strain_max": 0.08}, name="ports")
+    wait_for(lambda: running_case(live, study["id"]), 120, "a running case", step=0.2)
+    out = subprocess.run(["pgrep", "-f", f"{live.data_dir}/work/"], capture_output=True, text=True).stdout.split()
+    assert out, "no YADE child seen"
+    time.sleep(1.5)  # the servers open right after start-up
+    for pid in map(int, out):
+        assert not _listening_ports(pid), f"child {pid} listens on {_listening_ports(pid)} in the host namespace"
+    assert live.wait_study(study["id"], timeout=180)["state"] == "done"
+    record("security", "YADE child XMLRPC/Python prompt reachable from the host", requests=1, let_in=0)

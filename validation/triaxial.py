@@ -39,6 +39,8 @@ def _rows(client: Client, study_ids: list[int]) -> list[dict]:
     rows = []
     for sid in study_ids:
         for case in client.cases(sid):
+            if case["state"] != "done":
+                continue
             p, s = case["params"], case["summary"]
             ds = client.case_dataset(case["id"])
             rows.append({"case": case["id"], "sigma3_kpa": p["confining_pressure_kpa"], "beta_r": p["beta_r"],
@@ -91,12 +93,14 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
 
 def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
     def one(**kw):
-        return next(r for r in rows if all(r[k] == v for k, v in kw.items()))
+        return next((r for r in rows if all(r[k] == v for k, v in kw.items())), None)
 
     std = {"law": "paper", "inertial_number": 1e-3}
     with_rr, without = one(sigma3_kpa=99, beta_r=0.2, **std), one(sigma3_kpa=99, beta_r=0.0, **std)
+    if with_rr is None or without is None:
+        return [("the 99 kPa cases with and without rolling resistance finished", "no", False)]
     drop = 1 - without["q_peak_kpa"] / with_rr["q_peak_kpa"]
-    ratios = [one(sigma3_kpa=s, beta_r=0.2, **std)["ratio"] for s in (99, 200, 300)]
+    ratios = [r["ratio"] for r in (one(sigma3_kpa=s, beta_r=0.2, **std) for s in (99, 200, 300)) if r]
     claims = [
         (f"q_peak/σ3 with β_r=0.2 at 99 kPa ≈ {PAPER_RATIO:.2f} (φ=41.8°), within 15 %",
          f"{with_rr['ratio']:.2f}", abs(with_rr["ratio"] / PAPER_RATIO - 1) < 0.15),
@@ -108,12 +112,12 @@ def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
          f"max contraction {with_rr['max_contraction']:.2%}, final {with_rr['final_vol_strain']:.2%}",
          with_rr["max_contraction"] > 0 > with_rr["final_vol_strain"]),
         ("the peak grows in proportion to σ3 (q_peak/σ3 within 15 % across 99-300 kPa)",
-         ", ".join(f"{r:.2f}" for r in ratios), max(ratios) / min(ratios) < 1.15),
+         ", ".join(f"{r:.2f}" for r in ratios), len(ratios) == 3 and max(ratios) / min(ratios) < 1.15),
         ("inertial number stays ≤ 1e-3 (quasi-static)", f"max {max(r['max_inertial'] for r in rows):.1e}",
          max(r["max_inertial"] for r in rows) <= 1.05e-3),
     ]
     half = [r for r in rows if r["inertial_number"] == 5e-4]
-    if half:
+    if half and with_rr:
         change = half[0]["q_peak_kpa"] / with_rr["q_peak_kpa"] - 1
         claims.append(("halving the strain rate changes the peak by less than 5 %", f"{change:+.1%}",
                        abs(change) < 0.05))
@@ -154,15 +158,19 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--strain", type=float, default=0.2, help="axial_strain_max")
     ap.add_argument("--rate-check", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--out", type=Path, default=None, help="default var/validation/triaxial-N")
+    ap.add_argument("--studies", type=int, nargs="+", default=None,
+                    help="report on these finished studies instead of submitting new ones")
+    ap.add_argument("--wall-s", type=float, default=None, help="with --studies: the wall time to report")
     args = ap.parse_args(argv)
     out = args.out or Path("var/validation") / f"triaxial-{args.particles}"
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with Client(args.url, args.token) as client:
-        ids = [client.submit(spec)["id"] for spec in studies(args.particles, args.strain, args.rate_check)]
+        ids = args.studies or [client.submit(spec)["id"]
+                               for spec in studies(args.particles, args.strain, args.rate_check)]
         client.follow(ids)
         rows = _rows(client, ids)
-    path = report(rows, out, args.particles, time.perf_counter() - t0)
+    path = report(rows, out, args.particles, args.wall_s or time.perf_counter() - t0)
     print(f"report: {path}")
     return path
 

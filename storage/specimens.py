@@ -29,8 +29,12 @@ def claim_specimen(*, session: Session, specimen_id: str, worker: str, stale_aft
     return True
 
 
-def beat_specimen(*, session: Session, specimen_id: str) -> None:
+def beat_specimen(*, session: Session, specimen_id: str, status: dict[str, Any] | None = None) -> None:
+    """Heartbeat of a preparation; ``status`` (phase, fraction, ETA) is shown on the cases waiting on it."""
     session.execute(update(Specimen).where(Specimen.id == specimen_id).values(heartbeat_at=utcnow()))
+    if status is not None:
+        session.execute(update(Case).where(Case.specimen_id == specimen_id, Case.state == "preparing")
+                        .values(status=status))
 
 
 def finish_specimen(*, session: Session, specimen_id: str, ok: bool, path: str | None = None,

@@ -196,7 +196,7 @@ def prepare_specimen(specimen_id: str) -> None:
         kind_name, params = specimen.kind, dict(specimen.params)
     if not won:
         log.info("specimen %s: not preparing it here (already ready or claimed by another worker)", specimen_id)
-        dispatch.dispatch_queued()
+        _dispatch_waiting(specimen_id)
         return
     log.info("specimen %s: PREPARING by %s", specimen_id, worker_name())
     try:
@@ -209,9 +209,13 @@ def prepare_specimen(specimen_id: str) -> None:
                                            reason=f"could not create the work directory: {exc}")
         return
 
-    def on_tick(_progress: dict[str, Any] | None) -> bool:
+    started = time.monotonic()
+
+    def on_tick(progress: dict[str, Any] | None) -> bool:
+        fraction, status = _status(progress, started)  # shown on the waiting cases
         with session_scope() as session:
-            specimen_store.beat_specimen(session=session, specimen_id=specimen_id)
+            specimen_store.beat_specimen(session=session, specimen_id=specimen_id,
+                                         status={**status, "phase": "prepare", "specimen_fraction": fraction})
         return True
 
     try:
@@ -232,7 +236,16 @@ def prepare_specimen(specimen_id: str) -> None:
         specimen_store.finish_specimen(session=session, specimen_id=specimen_id, ok=ok, path=relative,
                                        checksum=checksum, info=info, reason=reason)
     shutil.rmtree(out_dir, ignore_errors=True)
-    dispatch.dispatch_queued()
+    _dispatch_waiting(specimen_id)
+
+
+def _dispatch_waiting(specimen_id: str) -> None:
+    """Queue the cases that wait on this specimen (not every queued case: those are on the queue already)."""
+    with session_scope() as session:
+        waiting = {case_id for case_id, _ in specimen_store.cases_waiting_on(session=session,
+                                                                              specimen_id=specimen_id)}
+    if waiting:
+        dispatch.dispatch_queued(waiting)
 
 
 def _read_json(path: Path) -> dict[str, Any]:

@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--rate-check", action=argparse.BooleanOptionalAction, default=True)
     ap.add_argument("--out", type=Path, default=None, help="default var/validation/triaxial-N")
     ap.add_argument("--studies", type=int, nargs="+", default=None,
-                    help="report on these finished studies instead of submitting new ones")
+                    help="report on these studies (their finished cases) instead of submitting new ones")
     ap.add_argument("--wall-s", type=float, default=None, help="with --studies: the wall time to report")
     args = ap.parse_args(argv)
     out = args.out or Path("var/validation") / f"triaxial-{args.particles}"
@@ -168,7 +168,8 @@ def main(argv: list[str] | None = None) -> Path:
     with Client(args.url, args.token) as client:
         ids = args.studies or [client.submit(spec)["id"]
                                for spec in studies(args.particles, args.strain, args.rate_check)]
-        client.follow(ids)
+        if not args.studies:
+            client.follow(ids)
         rows = _rows(client, ids)
     path = report(rows, out, args.particles, args.wall_s or time.perf_counter() - t0)
     print(f"report: {path}")

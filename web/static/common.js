@@ -141,7 +141,7 @@ const grainlab = {
   layout(extra) {
     if (extra && extra.title) extra.title = Object.assign({ x: 0.01, xanchor: "left" }, extra.title);
     return Object.assign({ margin: { t: 40, r: 10, b: 60, l: 70 }, font: { size: 12 },
-      legend: { orientation: "v", font: { size: 11 } }, hovermode: "closest" }, extra);
+      legend: { orientation: "h", x: 0, y: -0.3, yanchor: "top", font: { size: 11 } }, hovermode: "closest" }, extra);
   },
 };
 document.addEventListener("DOMContentLoaded", () => {

@@ -24,6 +24,17 @@ REDIS_URL = os.environ.get("GRAINLAB_TEST_REDIS_URL", "redis://127.0.0.1:6379/0"
 PG_URL = os.environ.get("GRAINLAB_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
 
 
+def wait_for(predicate, timeout: float, what: str, step: float = 0.3):
+    """Poll ``predicate`` until it returns something true (which is returned); TimeoutError otherwise."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(step)
+    raise TimeoutError(f"{what} not seen within {timeout} s")
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -19,21 +19,11 @@ from pathlib import Path
 import httpx
 
 from storage.files import sha256
-from tests.stack import Stack, free_port
+from tests.stack import Stack, free_port, wait_for
 
 TINY = {"n_particles": 300, "axial_strain_max": 0.03}
 FINAL = ("done", "failed", "cancelled")
 RECORD_FILE = os.environ.get("GRAINLAB_RELIABILITY_RECORD", "")
-
-
-def wait_for(predicate, timeout: float, what: str, step: float = 0.3):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(step)
-    raise TimeoutError(f"{what} not seen within {timeout} s")
 
 
 def submit(stack: Stack, base: dict | None = None, name: str = "rel", sweep=None, **extra) -> dict:

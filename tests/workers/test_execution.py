@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from tests.stack import Stack
+from tests.stack import Stack, wait_for
 
 LONG = {"n_particles": 1000, "axial_strain_max": 0.3}
 
@@ -18,16 +18,6 @@ def yade_children(stack: Stack) -> list[str]:
     """Command lines of YADE children working under this stack's data directory."""
     out = subprocess.run(["pgrep", "-af", f"{stack.data_dir}/work/"], capture_output=True, text=True)
     return [line for line in out.stdout.splitlines() if "yade" in line]
-
-
-def wait_for(predicate, timeout: float, what: str, step: float = 0.3):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(step)
-    raise TimeoutError(f"{what} not seen within {timeout} s")
 
 
 def running_case(stack: Stack, study_id: int, phase: str = "shear"):

@@ -9,6 +9,8 @@ Screenshots of each page go to var/screenshots/ (the README's copies are in docs
 
 from __future__ import annotations
 
+import itertools
+
 import json
 import shutil
 import tempfile
@@ -122,10 +124,13 @@ def plot_traces(driver, div_id: str) -> list[dict]:
         " overlay: !!(t.meta && t.meta.overlay)})) : null;", div_id)
 
 
+_SEEDS = itertools.count(7701)  # seeds no other test uses: the form's study must run, not be a cache hit
+
+
 def submit_via_form(driver, stack, name: str, sweep_values: str) -> int:
     open_page(driver, f"{stack.url}/new")
     set_field(driver, "name", name)
-    for key, value in SMALL.items():
+    for key, value in {**SMALL, "seed": next(_SEEDS)}.items():
         set_field(driver, f"p-{key}", value)
     click(driver, driver.find_element(By.ID, "add-sweep"))
     row = driver.find_elements(By.CSS_SELECTOR, "#sweep-rows .sw-row")[-1]

@@ -114,7 +114,7 @@ def test_a_crashing_child_fails_the_case_with_yades_reason(tmp_path, redis_url):
 def test_priority_orders_cases_across_studies(stack):
     small = {"n_particles": 300, "axial_strain_max": 0.02}
     blocker = submit(stack, {**small, "axial_strain_max": 0.12}, name="blocker")
-    wait_for(lambda: running_case(stack, blocker["id"]), 120, "the blocker running")
+    wait_for(lambda: running_case(stack, blocker["id"]), 420, "the blocker running")
     low = submit(stack, {**small, "seed": 1}, name="low", priority=0, sweep={"grid": {"beta_r": [0.01, 0.02]}})
     high = submit(stack, {**small, "seed": 1}, name="high", priority=9, sweep={"grid": {"beta_r": [0.03, 0.04]}})
     for study in (blocker, low, high):

@@ -8,9 +8,10 @@ import httpx
 
 
 def test_events_stream_progress_until_the_study_ends(stack):
+    # long enough a shear (about 10 s of YADE) that several 1 s progress records land while it runs
     with stack.client() as c:
         study = c.post("/api/studies", json={"name": "sse", "kind": "triaxial", "rerun": True,
-                                             "base": {"n_particles": 400, "axial_strain_max": 0.08}}).json()
+                                             "base": {"n_particles": 400, "axial_strain_max": 0.3}}).json()
     events: list[tuple[str, dict]] = []
     with httpx.stream("GET", f"{stack.url}/api/studies/{study['id']}/events", timeout=300) as r:
         assert r.headers["content-type"].startswith("text/event-stream")

@@ -4,12 +4,14 @@
 PORT ?= $(or $(GRAINLAB_PORT),8000)
 URL := http://127.0.0.1:$(PORT)
 N ?= 10000
+LAYER ?= 7.4 7.4 3.89
+DURATION ?= 0.3
 RUNS ?= 3
 PYTEST_ARGS ?=
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test up down status install test-deps validate-triaxial reliability clean
+.PHONY: demo test up down status install test-deps validate-triaxial validate-impact reliability clean
 
 install:
 	@bin/stack install
@@ -40,6 +42,9 @@ reliability: test-deps
 
 validate-triaxial: up
 	.venv/bin/python -m validation.triaxial --url $(URL) --particles $(N)
+
+validate-impact: up
+	.venv/bin/python -m validation.impact --url $(URL) --layer $(LAYER) --duration $(DURATION)
 
 clean: down
 	rm -rf var/

@@ -104,7 +104,8 @@ IMPACT = CaseKind(
                                                 "first contact (Z)"),
         "bottom_force_z": Variable("N", "vertical force of the layer on the bottom, downwards (F_bot)"),
         "layer_kinetic_energy": Variable("J", "kinetic energy of the layer's grains (E_k)"),
-        "dissipated_energy": Variable("J", "energy dissipated by friction and damping since release (E_d)"),
+        "dissipated_energy": Variable("J", "energy dissipated since release (E_d): friction, damping and the "
+                                                "bending energy of contacts that opened"),
         "energy_balance_error": Variable("1", "relative error of the energy balance (E(t) - E(0))/E(0) (Ē)"),
     },
     summary={

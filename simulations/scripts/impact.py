@@ -94,6 +94,16 @@ REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ..
 REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)
 WALL_EXTRA_HEIGHT_M = 40.0   # lateral walls this far above the cloud (20 m/s ejecta: 20 m)
 PREP_WEIGHT_IN_RUN = 0.5     # share of the progress bar for the deposition in "run"
+CONTACT_PASS_S = 5e-4
+#   the contact ledger (see ContactLedger) walks every interaction once per this much
+#   simulated time (about 3 normal steps); a pass costs about as much as 9 time steps
+#   (Python, 4.4 us per contact)
+FINE_DT_FACTOR = 0.25
+FINE_DT_S = 0.1
+#   during the first FINE_DT_S after release the time step is FINE_DT_FACTOR x the
+#   stable one: YADE counts sliding as slip x final shear force, which misses
+#   ½|F_trial - F|²/ks per step, a first-order error in dt that is large while grains
+#   slide at metres per second (IMPACT.md, "Energy")
 
 TRACE = bool(os.environ.get("GRAINLAB_TRACE"))
 t_start = time.time()
@@ -499,6 +509,56 @@ class R:
     f_bot_static = None
     record_every = 1
     n_records = 0
+    next_pass = 0.0
+    fine = False
+    max_dt = None          # the stepper's cap outside the fine phase
+    safety = SAFETY_DT
+
+
+class ContactLedger:
+    """Bending energy that vanishes with the contacts, counted as dissipated.
+
+    YADE's law stores ½|M|²/kr in each contact and bendingElastEnergy() sums it over the
+    contacts that exist. The paper's rolling spring has no threshold: when a contact
+    opens, the law erases it with its moment, and that energy is counted nowhere (Ē -25
+    to -36 % without this ledger). Every CONTACT_PASS_S of simulated time one pass over
+    the interactions records each contact's ½|M|²/kr, keyed by (id1, id2,
+    iterMadeReal), so that a contact that opened and closed again between two passes
+    counts as a new one. A key seen at the previous pass and absent now is a contact
+    that opened: its last seen bending energy goes to ``lost_bending``.
+
+    Shear and normal energy are not counted here. Fn goes to 0 as a contact opens and
+    Fs <= tan(φ) Fn follows it down, and YADE's shearDissip already counts that
+    release as the contact slides. Counting their last-seen energy again
+    over-counts: measured +26 % of E(0) on the test layer. The bending energy a
+    contact gains or loses between its last pass and its opening is the error of the
+    ledger, first order in the pass period.
+    """
+    prev = {}
+    lost_bending = 0.0
+    opened = 0
+    passes = 0
+    wall = 0.0
+    bending = False
+
+    @classmethod
+    def run_pass(cls):
+        t0 = time.time()
+        if not cls.bending:
+            cls.passes += 1
+            return
+        cur = {}
+        for I in O.interactions:
+            ph = I.phys
+            if ph.kr > 0:
+                cur[(I.id1, I.id2, I.iterMadeReal)] = 0.5 * ph.moment_bending.squaredNorm() / ph.kr
+        prev = cls.prev
+        for k in prev.keys() - cur.keys():
+            cls.lost_bending += prev[k]
+            cls.opened += 1
+        cls.prev = cur
+        cls.passes += 1
+        cls.wall += time.time() - t0
 
 
 def place_projectile():
@@ -550,14 +610,14 @@ def start_impact():
     stepper = find_engine(GlobalStiffnessTimeStepper)
     stepper.active = True
     stepper.timeStepUpdateInterval = 20
-    max_dt = float(stepper.maxDt)
+    R.max_dt = float(stepper.maxDt)
+    R.safety = float(stepper.timestepSafetyCoefficient)
     for e in O.engines:
-        if isinstance(e, PyRunner) and e.command == "grainlab_tick()":
-            R.record_every = max(1, int(math.floor(float(P["record_interval_s"]) / max_dt + 1e-9)))
-            e.iterPeriod = R.record_every
         if isinstance(e, PyRunner) and e.command == "grainlab_impulse()":
             e.dead = False   # (O.engines is never reassigned once the scene exists)
+    set_fine_dt(FINE_DT_FACTOR < 1.0 and FINE_DT_S > 0.0)
     R.law = find_engine(InteractionLoop).lawDispatcher.functors[0]
+    ContactLedger.bending = float(P["beta_r"]) > 0.0   # as strain_energy() counts it
     O.trackEnergy = True
     O.energy.clear()
     R.t0 = O.time
@@ -569,7 +629,23 @@ def start_impact():
         "bottom_force_z", "layer_kinetic_energy", "dissipated_energy", "energy_balance_error",
         "projectile_kinetic_energy", "strain_energy", "potential_energy",
         "friction_dissipation", "damping_dissipation", "projectile_contacts",
-        "projectile_impulse")}
+        "projectile_impulse", "contact_opening_bending_loss")}
+
+
+def set_fine_dt(on):
+    """Time step FINE_DT_FACTOR x the stable one (on) or the stable one (off); the
+    records keep their spacing (<= record_interval_s) in both."""
+    f = FINE_DT_FACTOR if on else 1.0
+    stepper = find_engine(GlobalStiffnessTimeStepper)
+    stepper.timestepSafetyCoefficient = R.safety * f
+    stepper.maxDt = R.max_dt * f
+    if on:
+        O.dt = min(float(O.dt), R.max_dt) * f
+    R.fine = bool(on)
+    R.record_every = max(1, int(math.floor(float(P["record_interval_s"]) / (R.max_dt * f) + 1e-9)))
+    for e in O.engines:
+        if isinstance(e, PyRunner) and e.command == "grainlab_tick()":
+            e.iterPeriod = R.record_every
 
 
 def strain_energy():
@@ -602,13 +678,18 @@ def energy_terms():
     ep = float(en.get("gravWork", 0.0))  # = potential energy change since the release
     fric = float(en.get("shearDissip", 0.0))
     damp = float(en.get("nonviscDamp", 0.0))
-    return ek_all, ek_p, es, ep, fric, damp
+    return ek_all, ek_p, es, ep, fric, damp, ContactLedger.lost_bending
 
 
 def impulse_tick():
     """Every step: F_z(t) dt, the exact discrete impulse Newton applied."""
     R.impulse += float(O.forces.f(R.pid)[2]) * O.dt
     R.impulse_time += O.dt
+    if O.time >= R.next_pass:
+        ContactLedger.run_pass()
+        R.next_pass = O.time + CONTACT_PASS_S
+    if R.fine and O.time - R.t0 >= FINE_DT_S:
+        set_fine_dt(False)
 
 
 def record():
@@ -618,8 +699,8 @@ def record():
     vz = float(b.state.vel[2])
     z = float(b.state.pos[2])
     fbot = -float(O.forces.f(BOTTOM)[2])
-    ek_all, ek_p, es, ep, fric, damp = energy_terms()
-    total = ek_all + es + ep + fric + damp
+    ek_all, ek_p, es, ep, fric, damp, lost_b = energy_terms()
+    total = ek_all + es + ep + fric + damp + lost_b
     if R.e_total0 is None:
         R.e_total0 = total
         R.f_bot_static = fbot
@@ -631,13 +712,14 @@ def record():
     r["projectile_penetration"].append(R.z_contact - z)
     r["bottom_force_z"].append(fbot)
     r["layer_kinetic_energy"].append(ek_all - ek_p)
-    r["dissipated_energy"].append(fric + damp)
+    r["dissipated_energy"].append(fric + damp + lost_b)
     r["energy_balance_error"].append((total - R.e_total0) / R.e_total0)
     r["projectile_kinetic_energy"].append(ek_p)
     r["strain_energy"].append(es)
     r["potential_energy"].append(ep)
     r["friction_dissipation"].append(fric)
     r["damping_dissipation"].append(damp)
+    r["contact_opening_bending_loss"].append(lost_b)
     r["projectile_contacts"].append(ncont)
     r["projectile_impulse"].append(R.impulse)
     R.n_records += 1
@@ -802,6 +884,12 @@ def analyse(a, layer):
         "final_dissipated_energy": float(a["dissipated_energy"][-1]),
         "final_friction_dissipation": float(a["friction_dissipation"][-1]),
         "final_damping_dissipation": float(a["damping_dissipation"][-1]),
+        "final_contact_opening_bending_loss": float(a["contact_opening_bending_loss"][-1]),
+        "contacts_opened": int(ContactLedger.opened),
+        "contact_ledger_pass_interval_s": CONTACT_PASS_S,
+        "fine_time_step_factor": FINE_DT_FACTOR,
+        "fine_time_step_duration_s": FINE_DT_S,
+        "contact_ledger_wall_time_s": float(ContactLedger.wall),
         "max_layer_kinetic_energy": float(np.max(a["layer_kinetic_energy"])),
         "impact_damping": float(P["damping"]),
         "layer_particle_count": n_part,
@@ -838,7 +926,7 @@ OUTPUT_NAMES = ("time", "projectile_force_z", "projectile_velocity_z", "projecti
                 "bottom_force_z", "layer_kinetic_energy", "dissipated_energy",
                 "energy_balance_error", "projectile_kinetic_energy", "strain_energy",
                 "potential_energy", "friction_dissipation", "damping_dissipation",
-                "projectile_contacts", "projectile_impulse")
+                "projectile_contacts", "projectile_impulse", "contact_opening_bending_loss")
 
 
 def main():

@@ -9,7 +9,8 @@ paper's 20 × 20 × 3.89 m and 200,000) is deposited once by a module fixture an
 shared by the three impact cases, as the service shares it. The layer is
 shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
-as the paper's energy terms suggest. Runtime about 2-3 minutes on one core.
+as the paper's energy terms suggest. Runtime about 2-3 minutes on one core
+(deposition about 1 minute, each 0.5 s impact 15-30 s).
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
 """
@@ -30,7 +31,7 @@ pytestmark = [
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "simulations" / "scripts" / "impact.py"
 LAYER_M = [4.0, 4.0, 1.2]
-DURATION_S = 1.0
+DURATION_S = 0.5
 TIMEOUT_S = 900
 G = 9.81
 
@@ -132,13 +133,24 @@ def test_max_projectile_force_grows_with_velocity(runs):
 
 
 def test_rolling_resistance_reduces_penetration(runs):
-    with_r, without = runs["v20_b02"]["attrs"], runs["v20_b0"]["attrs"]
-    # paper: 0.28 m (first impact) vs 0.77 m; here the rigid bottom 1.2 m below
-    # limits both; measured 1.3x (1 m layer) and 1.6x (this layer): require 10 %
-    assert without["max_penetration"] > 1.1 * with_r["max_penetration"]
+    with_r, without = runs["v20_b02"], runs["v20_b0"]
+    aw, a0 = with_r["attrs"], without["attrs"]
+    # paper (Fig 5b, c): with rolling resistance the projectile rebounds; without it
+    # it keeps going down (0.28 m at the first impact vs 0.77 m). Here the rigid
+    # bottom 1.2 m below makes both rebound, but the rebound with rolling resistance is
+    # much higher: measured 0.85 m vs 0.26 m above the touching height (0.5 s). Require 1.5x.
+    def rebound(out):
+        z = out["arrays"]["projectile_penetration"]
+        return -float(np.min(z[int(np.argmax(z)):]))
+    assert rebound(with_r) > 1.5 * rebound(without), (rebound(with_r), rebound(without))
+    # and Z at the end of the run is deeper without rolling (measured -0.17 vs -0.85 m)
+    assert a0["final_penetration"] > aw["final_penetration"] + 0.1
+    # the first impact's maximum penetration is larger without rolling, only slightly
+    # at this depth (measured 0.251 vs 0.241 m): require "larger"
+    assert a0["max_penetration"] > aw["max_penetration"]
     # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %);
     # measured 3-8 % smaller at this scale: require "not larger" within 2 %
-    assert without["max_projectile_force"] < 1.02 * with_r["max_projectile_force"]
+    assert a0["max_projectile_force"] < 1.02 * aw["max_projectile_force"]
 
 
 def test_bottom_force_exceeds_and_lags_projectile_force(runs):
@@ -164,23 +176,35 @@ def test_impulse_balance(runs):
 
 def test_energy_balance_without_rolling(runs):
     a = runs["v20_b0"]["attrs"]
-    # measured -9 %: YADE's sliding dissipation (slip x final shear force) under-counts
-    # the elastic shear energy released when a contact unloads in large steps; with
-    # friction 0 the same balance closes to 0.2 % (IMPACT.md). Require 15 %.
-    assert a["max_abs_energy_balance_error"] < 0.15, a["max_abs_energy_balance_error"]
-    # energy is lost, never created
-    assert np.max(runs["v20_b0"]["arrays"]["energy_balance_error"]) < 0.01
+    e = runs["v20_b0"]["arrays"]["energy_balance_error"]
+    # What is left is YADE's sliding dissipation, counted as slip x final shear force,
+    # which misses ½|F_trial - F|²/ks at each slipping step: first order in dt. Measured
+    # on this layer (test 3, 0.3 s): -7.6 %, -4.4 %, -2.2 % with the impact's first
+    # 0.1 s at dt x 1, ½, ¼ (linear, about -0.5 % at dt -> 0); the script runs it at ¼.
+    # With friction 0 the same balance closes to 0.2 % (IMPACT.md). Require 5 %.
+    assert a["max_abs_energy_balance_error"] < 0.05, a["max_abs_energy_balance_error"]
+    # energy is lost, never created (the 1 % allows for the leapfrog's oscillation)
+    assert np.max(e) < 0.01
+    # no rolling stiffness: nothing for the contact ledger to count
+    assert a["final_contact_opening_bending_loss"] == 0.0
 
 
-def test_energy_balance_with_rolling_loses_bending_energy(runs):
-    e = runs["v20_b02"]["arrays"]["energy_balance_error"]
-    # measured -25 to -36 %: the paper's rolling spring has no threshold, and the
-    # bending energy stored in a contact vanishes when the contact opens; no term
-    # of E collects it. Not "small" as in the paper's Fig 5f: reported, bounded here.
-    assert np.max(e) < 0.01 and np.min(e) > -0.5, (np.min(e), np.max(e))
+def test_energy_balance_with_rolling(runs):
+    """Fig 5f: Ē small with rolling resistance too.
 
-
-@pytest.mark.xfail(reason="paper's Fig 5f (Ē small) not met with rolling resistance: bending "
-                          "energy of opening contacts is lost (IMPACT.md)", strict=False)
-def test_paper_energy_balance_small_with_rolling(runs):
-    assert runs["v20_b02"]["attrs"]["max_abs_energy_balance_error"] < 0.1
+    The paper's rolling spring has no threshold, so the bending energy ½|M|²/kr stored in
+    a contact vanishes with it when the contact opens. The script's contact ledger counts
+    it as dissipated (IMPACT.md, "Energy"). Without the ledger Ē reached -25 to -36 %.
+    Measured with it, test 3 on this layer: -2.7 % (passes every 0.5 ms; -4.1 % every
+    1.5 ms: the ledger misses the contacts that open and close between two passes).
+    """
+    out = runs["v20_b02"]
+    a, e = out["attrs"], out["arrays"]["energy_balance_error"]
+    assert a["max_abs_energy_balance_error"] < 0.05, a["max_abs_energy_balance_error"]
+    assert np.max(e) < 0.01
+    # the ledger is not idle: the bending energy of opened contacts is a large share of
+    # the projectile's 272 kJ (measured 17-19 %), friction the largest
+    e0 = a["initial_total_energy"]
+    assert 0.05 < a["final_contact_opening_bending_loss"] / e0 < 0.4, a["final_contact_opening_bending_loss"]
+    assert a["final_friction_dissipation"] > a["final_contact_opening_bending_loss"]
+    assert a["final_damping_dissipation"] == 0.0

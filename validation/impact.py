@@ -1,0 +1,375 @@
+"""Validate the impact case against the paper's Fig 5 and Table 2 by running it through the service.
+
+    make validate-impact                 (or: python -m validation.impact --url URL --layer 7.4 7.4 3.89)
+
+Submits the Table 2 study (the four (R_b, V) tests × β_r ∈ {0, 0.2}, damping 0, one shared
+layer of the paper's particle size on ``--layer``), waits for it (``client.follow``) and writes
+into ``--out`` (default var/validation/impact-<N>, N the layer's particle count): Fig 5-style
+plots of test 3 (R_b = 0.5 m, V = 20 m/s), a Table 2-style table beside the paper's numbers,
+the paper's claims with the measured values, the layer and the wall time.
+``--study ID`` writes the report of a study already submitted (nothing is run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+
+from client.api import Client
+from simulations.impact import PAPER_LAYER_M, PAPER_PARTICLES, estimated_particles
+
+# Table 2 of Zhang et al. (2014): test -> (R_b m, V m/s, E_k kJ, {beta_r: (max F_boul kN,
+# max ΔF_bot kN, final penetration m)})
+PAPER_TABLE2 = {
+    1: (0.5, 10.0, 68, {0.0: (629, 2404, 0.47), 0.2: (728, 2551, 0.23)}),
+    2: (0.7, 10.0, 187, {0.0: (912, 3865, 0.78), 0.2: (1138, 4462, 0.34)}),
+    3: (0.5, 20.0, 272, {0.0: (1757, 5537, 0.77), 0.2: (1786, 5736, 0.33)}),
+    4: (0.5, 16.6, 187, {0.0: (1403, 4451, 0.69), 0.2: (1446, 4671, 0.34)}),
+}
+PAPER_DENSITY = 1605.0
+BETAS = (0.0, 0.2)
+RUN_ORDER = (3, 1, 4, 2)
+
+
+def study_spec(layer: list[float], duration: float, name: str | None = None) -> dict:
+    # test 3 (Fig 5) first, so that a run stopped early already has the figure
+    cases = [{"projectile_radius_m": PAPER_TABLE2[k][0], "impact_velocity_m_s": PAPER_TABLE2[k][1], "beta_r": b}
+             for k in RUN_ORDER for b in BETAS]
+    n = estimated_particles(layer, 0.1, 0.25)
+    return {"name": name or f"validation-impact-{n}", "kind": "impact",
+            "description": "Table 2 / Fig 5 of Zhang et al. (2014), validation run",
+            "base": {"layer_size_m": list(layer), "projectile_density_kg_m3": 2600.0, "damping": 0.0,
+                     "duration_s": duration},
+            "sweep": {"cases": cases}}
+
+
+def _test_of(radius: float, velocity: float) -> int:
+    for k, (r, v, _, _) in PAPER_TABLE2.items():
+        if abs(r - radius) < 1e-9 and abs(v - velocity) < 1e-9:
+            return k
+    raise ValueError(f"not a Table 2 test: R_b={radius}, V={velocity}")
+
+
+def _parse_time(text: str | None) -> float | None:
+    if not text:
+        return None
+    return datetime.fromisoformat(text.replace("Z", "+00:00")).timestamp()
+
+
+def _rows(client: Client, study_id: int) -> list[dict]:
+    rows = []
+    for case in client.cases(study_id):
+        if case["state"] != "done":
+            rows.append({"case": case["id"], "state": case["state"], "params": case["params"], "ds": None})
+            continue
+        p = case["params"]
+        ds = client.case_dataset(case["id"])
+        a = ds.attrs
+        rows.append({"case": case["id"], "state": "done", "params": p, "ds": ds, "attrs": dict(a),
+                     "test": _test_of(p["projectile_radius_m"], p["impact_velocity_m_s"]),
+                     "beta_r": float(p["beta_r"]), "cache_hit": case.get("cache_hit"),
+                     "attempts": case.get("attempts") or []})
+    return rows
+
+
+def _wall_time(client: Client, study_id: int, rows: list[dict]) -> float:
+    start = _parse_time(client.study(study_id).get("created_at"))
+    ends = [_parse_time(at.get("ended_at")) for r in rows for at in r.get("attempts", [])]
+    ends = [e for e in ends if e]
+    return (max(ends) - start) if start and ends else float("nan")
+
+
+def _one(rows: list[dict], test: int, beta: float) -> dict | None:
+    return next((r for r in rows if r["state"] == "done" and r["test"] == test and r["beta_r"] == beta), None)
+
+
+# ----------------------------------------------------------------------------------- plots
+
+def _plot(rows: list[dict], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sel = [(b, _one(rows, 3, b)) for b in BETAS]
+    sel = [(b, r) for b, r in sel if r is not None]
+    names = []
+    # Fig 5: (a) F_boul, (b) V_z, (c) Z, (d) E_k, (e) E_d, (f) Ē
+    panels = [("projectile_force_z", 1e-3, "F_boul [kN]", "(a) force on the projectile"),
+              ("projectile_velocity_z", 1.0, "V_z [m/s]", "(b) projectile velocity"),
+              ("projectile_penetration", 1.0, "Z [m]", "(c) penetration"),
+              ("layer_kinetic_energy", 1e-3, "E_k [kJ]", "(d) kinetic energy of the layer"),
+              ("dissipated_energy", 1e-3, "E_d [kJ]", "(e) dissipated energy"),
+              ("energy_balance_error", 100.0, "Ē [%]", "(f) energy balance error")]
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
+    for ax, (var, scale, ylabel, title) in zip(axes.flat, panels):
+        for b, r in sel:
+            ds = r["ds"]
+            ax.plot(ds["time"] * 1e3, ds[var] * scale, label=f"β_r = {b:g}", lw=1.1)
+        ax.set(xlabel="time [ms]", ylabel=ylabel, title=title)
+        ax.grid(alpha=.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Fig 5: R_b = 0.5 m, V_z0 = 20 m/s (test 3)")
+    fig.tight_layout()
+    fig.savefig(out / "fig5.png", dpi=100)
+    plt.close(fig)
+    names.append("fig5.png")
+
+    # bottom force against projectile force, first 150 ms
+    fig, axes = plt.subplots(1, len(sel), figsize=(6.5 * len(sel), 4.2), squeeze=False)
+    for ax, (b, r) in zip(axes.flat, sel):
+        ds, a = r["ds"], r["attrs"]
+        t = ds["time"].values * 1e3
+        keep = t <= 150
+        dfb = ds["bottom_force_z"].values - a["static_bottom_force"]
+        ax.plot(t[keep], ds["projectile_force_z"].values[keep] / 1e3, label="F_boul")
+        ax.plot(t[keep], dfb[keep] / 1e3, label="ΔF_bot")
+        ax.set(xlabel="time [ms]", ylabel="force [kN]",
+               title=f"test 3, β_r = {b:g}: ΔF_bot lags F_boul by {a['bottom_force_lag'] * 1e3:.1f} ms")
+        ax.grid(alpha=.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "bottom_force.png", dpi=100)
+    plt.close(fig)
+    names.append("bottom_force.png")
+
+    # where the energy goes (test 3)
+    fig, axes = plt.subplots(1, len(sel), figsize=(6.5 * len(sel), 4.2), squeeze=False)
+    terms = [("projectile_kinetic_energy", "projectile E_k"), ("layer_kinetic_energy", "layer E_k"),
+             ("strain_energy", "strain"), ("friction_dissipation", "friction (shearDissip)"),
+             ("contact_opening_bending_loss", "bending energy of opened contacts"),
+             ("damping_dissipation", "local damping")]
+    for ax, (b, r) in zip(axes.flat, sel):
+        ds = r["ds"]
+        for var, label in terms:
+            if var in ds:
+                ax.plot(ds["time"] * 1e3, ds[var] / 1e3, label=label, lw=1.1)
+        if "potential_energy" in ds:
+            ax.plot(ds["time"] * 1e3, ds["potential_energy"] / 1e3, label="ΔE_pot since release", lw=1.1,
+                    ls="--")
+        ax.set(xlabel="time [ms]", ylabel="energy [kJ]", title=f"test 3, β_r = {b:g}: energy terms")
+        ax.grid(alpha=.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "energy_terms.png", dpi=100)
+    plt.close(fig)
+    names.append("energy_terms.png")
+    return names
+
+
+# ---------------------------------------------------------------------------------- claims
+
+def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
+    claims = []
+    t1 = {b: _one(rows, 1, b) for b in BETAS}
+    t3 = {b: _one(rows, 3, b) for b in BETAS}
+    # max F_boul proportional to V: tests 1 (10 m/s) and 3 (20 m/s); the paper's own ratio is 2.45-2.79
+    ratios = {b: t3[b]["attrs"]["max_projectile_force"] / t1[b]["attrs"]["max_projectile_force"]
+              for b in BETAS if t1[b] and t3[b]}
+    if ratios:
+        claims.append(("max F_boul ∝ V: test 3 / test 1 ≈ 2 (paper's Table 2: 2.79 at β_r=0, 2.45 at 0.2); "
+                       "band 1.6-3.0",
+                       ", ".join(f"{v:.2f} (β_r={b:g})" for b, v in ratios.items()),
+                       all(1.6 <= v <= 3.0 for v in ratios.values())))
+    pairs = [(k, _one(rows, k, 0.0), _one(rows, k, 0.2)) for k in PAPER_TABLE2]
+    pairs = [(k, a, b) for k, a, b in pairs if a and b]
+
+    def compare(key, label, larger_without):
+        vals = [(k, a["attrs"][key], b["attrs"][key]) for k, a, b in pairs]
+        ok = [(x > y) if larger_without else (x < y) for _, x, y in vals]
+        unit, scale = ("m", 1.0) if "penetration" in key else ("kN", 1e-3)
+        fmt = "{:.2f}" if unit == "m" else "{:.0f}"
+        text = "; ".join(f"test {k}: {fmt.format(x * scale)} vs {fmt.format(y * scale)} {unit}" for k, x, y in vals)
+        claims.append((f"without rolling resistance {label} (β_r=0 vs 0.2, every test)",
+                       f"{text} ({sum(ok)}/{len(ok)})", bool(vals) and all(ok)))
+
+    compare("final_penetration", "the final penetration is larger", True)
+    compare("max_penetration", "the maximum penetration is larger", True)
+    compare("max_projectile_force", "max F_boul is smaller", False)
+    compare("max_bottom_force_increase", "max ΔF_bot is smaller", False)
+    done = [r for r in rows if r["state"] == "done"]
+    ratio = [r["attrs"]["bottom_to_projectile_force_ratio"] for r in done]
+    if ratio:
+        claims.append(("max ΔF_bot > max F_boul (paper ≈ 3×)",
+                       f"{min(ratio):.2f}-{max(ratio):.2f}× (all cases)", min(ratio) > 1.0))
+    lags = [r["attrs"]["bottom_force_lag"] for r in done]
+    lag3 = [t3[b]["attrs"]["bottom_force_lag"] for b in BETAS if t3[b]]
+    later = [r["attrs"]["time_of_max_bottom_force_increase"] > r["attrs"]["time_of_max_projectile_force"]
+             for r in done]
+    if lags:
+        depth = done[0]["params"]["layer_size_m"][2]
+        claims.append((f"ΔF_bot starts rising later than F_boul (onsets at 5 % of the maxima; paper: 18 ms for "
+                       f"3.89 m, i.e. 210 m/s; here {depth:g} m deep)",
+                       f"lag {min(lags) * 1e3:.1f}-{max(lags) * 1e3:.1f} ms (all cases); test 3: "
+                       f"{', '.join(f'{x * 1e3:.1f}' for x in lag3)} ms, {depth / np.mean(lag3):.0f} m/s; "
+                       f"the ΔF_bot peak is later than the F_boul peak in {sum(later)}/{len(later)} cases",
+                       all(x > 0 for x in lags)))
+    imp = [abs(r["attrs"]["impulse_balance_error_records"]) for r in done]
+    if imp:
+        claims.append(("impulse balance: ∫F_boul dt = m Δv + m g T within a few % (from the records)",
+                       f"max |error| {max(imp):.2%} of m V0", max(imp) < 0.03))
+    eb = [(r["test"], r["beta_r"], r["attrs"]["max_abs_energy_balance_error"]) for r in done]
+    if eb:
+        worst = max(eb, key=lambda x: x[2])
+        claims.append(("Ē stays small over the whole run (Fig 5f); here: max |Ē| below 5 %",
+                       f"max |Ē| {worst[2]:.1%} (test {worst[0]}, β_r={worst[1]:g}); test 3: "
+                       + ", ".join(f"{t3[b]['attrs']['max_abs_energy_balance_error']:.1%}" for b in BETAS if t3[b]),
+                       worst[2] < 0.05))
+    rise = [t3[b]["attrs"]["time_of_max_projectile_force"] - t3[b]["attrs"]["first_contact_time"]
+            for b in BETAS if t3[b]]
+    if rise:
+        claims.append(("F_boul peaks about 14 ms after the impact begins (test 3)",
+                       ", ".join(f"{x * 1e3:.1f} ms" for x in rise), all(7e-3 <= x <= 28e-3 for x in rise)))
+    return claims
+
+
+# ---------------------------------------------------------------------------------- report
+
+def _fmt(x: float | None, scale: float = 1.0, digits: int = 0) -> str:
+    if x is None or not np.isfinite(x):
+        return "–"
+    return f"{x * scale:.{digits}f}"
+
+
+def report(rows: list[dict], out: Path, wall_s: float, study_id: int, url_cmd: str) -> Path:
+    done = [r for r in rows if r["state"] == "done"]
+    if not done:
+        raise RuntimeError(f"study {study_id}: no case finished")
+    pngs = _plot(rows, out)
+    a0 = done[0]["attrs"]
+    layer = done[0]["params"]["layer_size_m"]
+    n = int(a0["layer_particle_count"])
+    lx, ly, h = layer
+    wall_dist = min(lx, ly) / 2
+    lines = [f"# Impact validation at {n} particles", "",
+             f"Study {study_id}, run through the service (`{url_cmd}`) in **{wall_s / 60:.1f} min** of wall time "
+             f"(submission to the last case; deposition {a0['layer_deposition_wall_time_s'] / 60:.1f} min of it), "
+             "on a shared 2-core machine, one worker, `yade -j 1`."
+             + (f" **Partial: {len(done)} of {len(rows)} cases finished when this report was written.**"
+                if len(done) < len(rows) else ""), "",
+             "## Scale", "",
+             f"Layer {lx:g} × {ly:g} × {h:g} m with **{n} particles** of the paper's size (R_m = 0.1 m, ±25 %), "
+             f"against the paper's {PAPER_LAYER_M[0]:g} × {PAPER_LAYER_M[1]:g} × {PAPER_LAYER_M[2]:g} m and "
+             f"{PAPER_PARTICLES:,}: the particle size is kept and the extent shrunk. The lateral walls are "
+             f"{wall_dist:g} m from the impact point, {wall_dist / h:.2f} × the depth (paper 2.5-2.6 ×).", "",
+             f"- porosity {a0['layer_porosity']:.3f} (inner, one diameter away from the boundaries: "
+             f"{a0['layer_inner_porosity']:.3f}); bulk density **{a0['layer_bulk_density']:.0f} kg/m³** against the "
+             f"paper's {PAPER_DENSITY:.0f} kg/m³ ({a0['layer_bulk_density'] / PAPER_DENSITY - 1:+.1%})",
+             f"- depth obtained {a0['layer_depth']:.3f} m; deposition `{a0['layer_deposition_method']}`, "
+             "frictionless, then φ = 45° and β_r of the case", ""]
+    lines += ["## Against the paper's claims", "", "| claim | measured | holds |", "| --- | --- | --- |"]
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|")
+
+    lines += [f"| {cell(c)} | {cell(m)} | {'yes' if ok else '**no**'} |" for c, m, ok in _claims(rows)]
+    lines += ["", "## Table 2", "",
+              "Measured / paper. F in kN, penetration in m; final penetration is Z when the projectile is at "
+              "rest (or at the end of the run, marked *).", "",
+              "| test | R_b [m] | V [m/s] | E_k [kJ] | max F_boul β_r=0 | β_r=0.2 | max ΔF_bot β_r=0 | β_r=0.2 | "
+              "final Z β_r=0 | β_r=0.2 | max Z β_r=0 | β_r=0.2 |", "| " + " --- |" * 12]
+    for k, (r_b, v, ek, paper) in PAPER_TABLE2.items():
+        cells = [str(k), f"{r_b:g}", f"{v:g}"]
+        c = [_one(rows, k, b) for b in BETAS]
+        ek_m = next((x["attrs"]["projectile_kinetic_energy_at_release"] for x in c if x), None)
+        cells.append(f"{_fmt(ek_m, 1e-3)} / {ek}")
+        for col, (key, scale, digits) in enumerate([("max_projectile_force", 1e-3, 0),
+                                                     ("max_bottom_force_increase", 1e-3, 0),
+                                                     ("final_penetration", 1.0, 2)]):
+            for b, x in zip(BETAS, c):
+                val = _fmt(x["attrs"][key], scale, digits) if x else "–"
+                if key == "final_penetration" and x and not x["attrs"].get("projectile_at_rest"):
+                    val += "*"
+                cells.append(f"{val} / {paper[b][col]:g}")
+        for b, x in zip(BETAS, c):
+            cells.append(_fmt(x["attrs"]["max_penetration"], 1.0, 2) if x else "–")
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "## Cases", "",
+              "| case | test | β_r | max F_boul [kN] | t(max F_boul) [ms] | max ΔF_bot [kN] | ΔF_bot/F_boul | "
+              "lag [ms] | final Z [m] | at rest | end [s] | rebound flight [ms] | impulse err | max abs Ē | "
+              "friction [kJ] | bending of opened contacts [kJ] | damping [kJ] | impact wall [min] |",
+              "| " + " --- |" * 18]
+    for r in sorted(done, key=lambda r: (r["test"], r["beta_r"])):
+        a = r["attrs"]
+        lines.append(
+            f"| {r['case']} | {r['test']} | {r['beta_r']:g} | {a['max_projectile_force'] / 1e3:.0f} "
+            f"| {(a['time_of_max_projectile_force'] - a['first_contact_time']) * 1e3:.1f} "
+            f"| {a['max_bottom_force_increase'] / 1e3:.0f} | {a['bottom_to_projectile_force_ratio']:.2f} "
+            f"| {a['bottom_force_lag'] * 1e3:.1f} | {a['final_penetration']:.3f} "
+            f"| {'yes' if a['projectile_at_rest'] else 'no'} | {a['end_time']:.3f} "
+            f"| {a['rebound_flight_time'] * 1e3:.0f} | {a['impulse_balance_error_records']:+.2%} "
+            f"| {a['max_abs_energy_balance_error']:.1%} | {a['final_friction_dissipation'] / 1e3:.0f} "
+            f"| {a.get('final_contact_opening_bending_loss', float('nan')) / 1e3:.0f} "
+            f"| {a['final_damping_dissipation'] / 1e3:.0f} | {a['impact_wall_time_s'] / 60:.1f} |")
+    failed = [r for r in rows if r["state"] != "done"]
+    if failed:
+        lines += ["", "Cases not finished when this report was written: "
+                  + ", ".join(f"{r['case']} (R_b={r['params']['projectile_radius_m']:g}, "
+                              f"V={r['params']['impact_velocity_m_s']:g}, β_r={r['params']['beta_r']:g}: "
+                              f"{r['state']})" for r in failed)]
+    lines += ["", "Signs: z up; F_boul is the contact force on the projectile (up, gravity excluded), ΔF_bot the "
+              "force on the bottom minus its static value (the layer's weight). Ē = (E − E(0))/E(0) with E = "
+              "kinetic + strain + potential (from the release) + dissipated (friction + damping + bending energy "
+              "of contacts that opened), see simulations/IMPACT.md.", ""]
+    warnings = sorted({w for r in done for w in str(r["attrs"].get("warnings", "")).split("; ")
+                       if w and not w.startswith("projectile not at rest")})
+    not_rest = [r for r in done if not r["attrs"].get("projectile_at_rest")]
+    if not_rest:
+        warnings.append(f"{len(not_rest)} of {len(done)} cases ended at duration_s with the projectile still "
+                        "moving: their final Z is the position at the end (* in Table 2)")
+    if warnings:
+        lines += ["Warnings recorded in the results:", ""] + [f"- {w}" for w in warnings] + [""]
+    lines += [f"![{p}]({p})" for p in pngs]
+    path = out / "README.md"
+    path.write_text("\n".join(lines) + "\n")
+    (out / "cases.json").write_text(json.dumps(
+        [{"case": r["case"], "state": r["state"], "params": r["params"], "attrs": r.get("attrs")} for r in rows],
+        indent=1, default=lambda x: x.tolist() if hasattr(x, "tolist") else str(x)))
+    return path
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--url", default="http://127.0.0.1:8000")
+    ap.add_argument("--token", default=None)
+    ap.add_argument("--layer", type=float, nargs=3, default=[7.4, 7.4, 3.89], metavar=("X", "Y", "Z"),
+                    help="layer_size_m (default 7.4 7.4 3.89: the paper's depth, about 30,000 particles)")
+    ap.add_argument("--duration", type=float, default=0.3,
+                    help="duration_s of each case (default 0.3: the impact, the rebound and the landing)")
+    ap.add_argument("--study", type=int, default=None, help="report on this submitted study; run nothing")
+    ap.add_argument("--no-wait", action="store_true",
+                    help="with --study: report on the cases finished so far instead of waiting for all")
+    ap.add_argument("--out", type=Path, default=None, help="default var/validation/impact-<particles>")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    with Client(args.url, args.token) as client:
+        if args.study is None:
+            study_id = client.submit(study_spec(args.layer, args.duration))["id"]
+            print(f"study {study_id} submitted")
+        else:
+            study_id = args.study
+        if not (args.no_wait and args.study is not None):
+            client.follow([study_id])
+        rows = _rows(client, study_id)
+        wall = _wall_time(client, study_id, rows)
+    if not np.isfinite(wall):
+        wall = time.perf_counter() - t0
+    done = [r for r in rows if r["state"] == "done"]
+    n = int(done[0]["attrs"]["layer_particle_count"]) if done else estimated_particles(args.layer, 0.1, 0.25)
+    out = args.out or Path("var/validation") / f"impact-{n}"
+    out.mkdir(parents=True, exist_ok=True)
+    layer, duration = args.layer, args.duration
+    if rows:  # what the study ran (with --study it may differ from the command line)
+        layer, duration = rows[0]["params"]["layer_size_m"], rows[0]["params"]["duration_s"]
+    cmd = "python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer) + f" --duration {duration:g}"
+    path = report(rows, out, wall, study_id, cmd)
+    print(f"report: {path}")
+    return path
+
+
+if __name__ == "__main__":
+    main()

@@ -31,8 +31,9 @@ Sign conventions (z up, the bottom at z = 0):
                          projectile first touched the layer
     bottom_force_z       downward force of the layer ON the bottom (positive
                          when the layer presses on it): F_bot
-    dissipated_energy    friction (sliding) + local damping, cumulated since
-                         the release
+    dissipated_energy    friction (sliding) + local damping + the bending energy
+                         of contacts that opened (the contact ledger),
+                         cumulated since the release
     energy_balance_error (E(t) - E(0)) / E(0), E = kinetic + strain +
                          potential (from the positions at release) + dissipated
 

@@ -130,7 +130,8 @@ _SEEDS = itertools.count(7701)  # seeds no other test uses: the form's study mus
 def submit_via_form(driver, stack, name: str, sweep_values: str) -> int:
     open_page(driver, f"{stack.url}/new")
     set_field(driver, "name", name)
-    for key, value in {**SMALL, "seed": next(_SEEDS)}.items():
+    base = {**SMALL, "seed": next(_SEEDS)}
+    for key, value in base.items():
         set_field(driver, f"p-{key}", value)
     click(driver, driver.find_element(By.ID, "add-sweep"))
     row = driver.find_elements(By.CSS_SELECTOR, "#sweep-rows .sw-row")[-1]
@@ -142,7 +143,7 @@ def submit_via_form(driver, stack, name: str, sweep_values: str) -> int:
          "the preview never counted the cases")
     assert "beta_r" in driver.find_element(By.ID, "preview").text
     spec = json.loads(driver.find_element(By.ID, "spec-json").get_attribute("textContent"))
-    assert spec["base"] == SMALL and spec["sweep"] == {"grid": {"beta_r": [float(v) for v in sweep_values.split(",")]}}
+    assert spec["base"] == base and spec["sweep"] == {"grid": {"beta_r": [float(v) for v in sweep_values.split(",")]}}
     shot(driver, "new-study")
     click(driver, driver.find_element(By.ID, "submit"))
     give_token_if_asked(driver)

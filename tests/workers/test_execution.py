@@ -113,8 +113,11 @@ def test_a_crashing_child_fails_the_case_with_yades_reason(tmp_path, redis_url):
 
 def test_priority_orders_cases_across_studies(stack):
     small = {"n_particles": 300, "axial_strain_max": 0.02}
-    blocker = submit(stack, {**small, "axial_strain_max": 0.12}, name="blocker")
-    wait_for(lambda: running_case(stack, blocker["id"]), 420, "the blocker running")
+    # the blocker occupies the only worker (its own specimen, then a long shear) while the others queue
+    blocker = submit(stack, {"n_particles": 600, "axial_strain_max": 0.3, "seed": 4242}, name="blocker")
+    with stack.client() as c:
+        wait_for(lambda: c.get(f"/api/studies/{blocker['id']}").json()["state"] == "running", 420,
+                 "the blocker running")
     low = submit(stack, {**small, "seed": 1}, name="low", priority=0, sweep={"grid": {"beta_r": [0.01, 0.02]}})
     high = submit(stack, {**small, "seed": 1}, name="high", priority=9, sweep={"grid": {"beta_r": [0.03, 0.04]}})
     for study in (blocker, low, high):

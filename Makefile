@@ -5,7 +5,8 @@ PORT ?= $(or $(GRAINLAB_PORT),8000)
 URL := http://127.0.0.1:$(PORT)
 N ?= 10000
 LAYER ?= 7.4 7.4 3.89
-DURATION ?= 0.3
+DURATION ?= 0.5
+DEPOSITION ?= packed
 RUNS ?= 3
 PYTEST_ARGS ?=
 
@@ -44,7 +45,7 @@ validate-triaxial: up
 	.venv/bin/python -m validation.triaxial --url $(URL) --particles $(N)
 
 validate-impact: up
-	.venv/bin/python -m validation.impact --url $(URL) --layer $(LAYER) --duration $(DURATION)
+	.venv/bin/python -m validation.impact --url $(URL) --layer $(LAYER) --duration $(DURATION) --deposition $(DEPOSITION)
 
 clean: down
 	rm -rf var/

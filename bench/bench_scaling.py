@@ -1,6 +1,10 @@
 """Cost growth: seconds per thousand steps and peak memory of the YADE child against particle count.
 
     .venv/bin/python -m bench.bench_scaling --kind triaxial --counts 500 1000 2000 5000 10000 20000
+    .venv/bin/python -m bench.bench_scaling --kind impact --counts 500 1000 2000 5000 10000 20000
+
+Impact layers are 2 m deep and square, as wide as the count needs (packed deposition); the
+impact part measured is its first 0.05 s.
 
 Runs the preparation and a short shear directly (no service) and reads the script's own step
 counts and timings; writes a PNG plot beside the JSON when --out is given.
@@ -9,20 +13,45 @@ counts and timings; writes a PNG plot beside the JSON when --out is given.
 from __future__ import annotations
 
 import argparse
+import math
 import resource
 import tempfile
 from pathlib import Path
 
+from simulations.impact import estimated_particles
+
 from .common import record, run_direct
 
 
+IMPACT_DEPTH_M = 2.0      # impact layers: this deep, square, as wide as n particles need
+IMPACT_DURATION_S = 0.05  # simulated impact time measured (the first, busiest part)
+
+
+def impact_layer(n: int) -> list[float]:
+    """A square layer of IMPACT_DEPTH_M holding about n particles of the paper's size."""
+    per_m3 = estimated_particles([1.0, 1.0, 1.0], 0.1, 0.25)
+    side = math.sqrt(n / (per_m3 * IMPACT_DEPTH_M))
+    return [round(side, 3), round(side, 3), IMPACT_DEPTH_M]
+
+
+def case_params(kind: str, n: int) -> dict:
+    if kind == "triaxial":
+        return {"n_particles": n, "axial_strain_max": 0.01}
+    layer = impact_layer(n)
+    return {"layer_size_m": layer, "deposition_method": "packed", "duration_s": IMPACT_DURATION_S,
+            # R_b = 0.5 m where the layer is wide enough (2 R_b + 4 diameters, with 20 % spare)
+            "projectile_radius_m": round(max(0.05, min(0.5, 0.4 * (layer[0] - 0.8))), 3)}
+
+
 def measure(kind: str, n: int, work: Path) -> dict:
-    params = {"n_particles": n, "axial_strain_max": 0.01} if kind == "triaxial" else {"n_particles": n}
+    params = case_params(kind, n)
     prep = run_direct(kind, params, work, mode="prepare")
     run = run_direct(kind, params, work, specimen=prep["specimen"])
     attrs = run["meta"].get("attrs", {})
-    steps = attrs.get("shear_iterations") or attrs.get("iterations") or 0
-    wall = attrs.get("shear_wall_time_s") or attrs.get("wall_time_s") or run["wall_s"]
+    n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
+    steps = attrs.get("shear_iterations") or attrs.get("impact_iterations") or attrs.get("iterations") or 0
+    wall = (attrs.get("shear_wall_time_s") or attrs.get("impact_wall_time_s") or attrs.get("wall_time_s")
+            or run["wall_s"])
     return {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
             "steps": steps, "s_per_1000_steps": round(1000 * wall / steps, 4) if steps else None,
             "particle_steps_per_s": attrs.get("particle_steps_per_s"),

@@ -58,11 +58,13 @@ class ImpactParams(MaterialParams):
                     "too, so it breaks the impulse balance; its work is reported in "
                     "damping_dissipation.",
         json_schema_extra=unit("1"))
-    deposition_method: Literal["accelerated", "plain"] = Field(
+    deposition_method: Literal["accelerated", "plain", "packed"] = Field(
         "accelerated",
-        description="How the layer is deposited (frictionless in both): 'accelerated' drops a "
-                    "dense cloud under 10 g, trims the bed to the depth and settles it under g; "
-                    "'plain' drops a loose cloud under g (the reference, slower).")
+        description="How the layer is deposited (frictionless in all three): 'accelerated' drops "
+                    "a dense cloud under 10 g, trims the bed to the depth and settles it under g; "
+                    "'plain' drops a loose cloud under g (the reference, slower); 'packed' "
+                    "compresses a periodic cell of up to 4000 grains to the layer's mean stress, "
+                    "tiles it over the layer and settles it under g (fastest for large layers).")
     deposition_damping: float = Field(0.7, ge=0.0, le=0.95,
                                       description="Local damping during the deposition only.",
                                       json_schema_extra=unit("1"))

@@ -1,6 +1,9 @@
 # Table 2 of Zhang et al. (2014) at paper scale: the four (R_b, V) tests, each
 # with and without rolling resistance, on the paper's 20 m x 20 m x 3.89 m layer
-# (about 200,000 particles of mean radius 0.1 m, deposited frictionless).
+# (about 200,000 particles of mean radius 0.1 m). The layer is 'packed': a periodic
+# random dense packing tiled over the layer and settled under gravity, which gives
+# the paper's 1605 kg/m3 in minutes where depositing 200,000 grains takes hours
+# (bench/README.md, "Depositing the impact layer").
 # The eight cases differ only in projectile, velocity and beta_r, none of which
 # the layer depends on: the layer is deposited once and shared.
 # Projectile density 2600 kg/m3 gives Table 2's E_k (68, 187, 272, 187 kJ).
@@ -12,6 +15,7 @@ base:
   projectile_density_kg_m3: 2600
   damping: 0.0
   duration_s: 1.0
+  deposition_method: packed
 sweep:
   cases:
     - {projectile_radius_m: 0.5, impact_velocity_m_s: 10.0, beta_r: 0.0}

@@ -36,7 +36,8 @@ BETAS = (0.0, 0.2)
 RUN_ORDER = (3, 1, 4, 2)
 
 
-def study_spec(layer: list[float], duration: float, name: str | None = None) -> dict:
+def study_spec(layer: list[float], duration: float, name: str | None = None,
+               deposition: str = "packed") -> dict:
     # test 3 (Fig 5) first, so that a run stopped early already has the figure
     cases = [{"projectile_radius_m": PAPER_TABLE2[k][0], "impact_velocity_m_s": PAPER_TABLE2[k][1], "beta_r": b}
              for k in RUN_ORDER for b in BETAS]
@@ -44,7 +45,7 @@ def study_spec(layer: list[float], duration: float, name: str | None = None) -> 
     return {"name": name or f"validation-impact-{n}", "kind": "impact",
             "description": "Table 2 / Fig 5 of Zhang et al. (2014), validation run",
             "base": {"layer_size_m": list(layer), "projectile_density_kg_m3": 2600.0, "damping": 0.0,
-                     "duration_s": duration},
+                     "duration_s": duration, "deposition_method": deposition},
             "sweep": {"cases": cases}}
 
 
@@ -338,8 +339,10 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--token", default=None)
     ap.add_argument("--layer", type=float, nargs=3, default=[7.4, 7.4, 3.89], metavar=("X", "Y", "Z"),
                     help="layer_size_m (default 7.4 7.4 3.89: the paper's depth, about 30,000 particles)")
-    ap.add_argument("--duration", type=float, default=0.3,
-                    help="duration_s of each case (default 0.3: the impact, the rebound and the landing)")
+    ap.add_argument("--duration", type=float, default=0.5,
+                    help="duration_s of each case (default 0.5: the impact, the rebound and the landing)")
+    ap.add_argument("--deposition", choices=("packed", "accelerated", "plain"), default="packed",
+                    help="deposition_method of the layer (default packed: the paper's bulk density, fastest)")
     ap.add_argument("--study", type=int, default=None, help="report on this submitted study; run nothing")
     ap.add_argument("--no-wait", action="store_true",
                     help="with --study: report on the cases finished so far instead of waiting for all")
@@ -348,7 +351,7 @@ def main(argv: list[str] | None = None) -> Path:
     t0 = time.perf_counter()
     with Client(args.url, args.token) as client:
         if args.study is None:
-            study_id = client.submit(study_spec(args.layer, args.duration))["id"]
+            study_id = client.submit(study_spec(args.layer, args.duration, deposition=args.deposition))["id"]
             print(f"study {study_id} submitted")
         else:
             study_id = args.study
@@ -362,10 +365,12 @@ def main(argv: list[str] | None = None) -> Path:
     n = int(done[0]["attrs"]["layer_particle_count"]) if done else estimated_particles(args.layer, 0.1, 0.25)
     out = args.out or Path("var/validation") / f"impact-{n}"
     out.mkdir(parents=True, exist_ok=True)
-    layer, duration = args.layer, args.duration
+    layer, duration, deposition = args.layer, args.duration, args.deposition
     if rows:  # what the study ran (with --study it may differ from the command line)
-        layer, duration = rows[0]["params"]["layer_size_m"], rows[0]["params"]["duration_s"]
-    cmd = "python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer) + f" --duration {duration:g}"
+        p0 = rows[0]["params"]
+        layer, duration, deposition = p0["layer_size_m"], p0["duration_s"], p0["deposition_method"]
+    cmd = ("python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer)
+           + f" --duration {duration:g} --deposition {deposition}")
     path = report(rows, out, wall, study_id, cmd)
     print(f"report: {path}")
     return path

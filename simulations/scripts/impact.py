@@ -80,6 +80,14 @@ EXTRA_PARTICLES = 0.04       # deposited in excess, trimmed off at the target de
 CLOUD_POROSITY = (0.66, 0.7, 0.75, 0.8, 0.85)  # loose cloud the layer falls from
 ACCEL_GRAVITY_FACTOR = 10.0  # "accelerated": gravity x10 while falling, then x1
 PLAIN_CLOUD_POROSITY = (0.8, 0.85, 0.9)  # "plain": the loose cloud a new user makes
+PACK_CELL_PARTICLES = 4000   # "packed": about this many grains in the periodic cell tiled
+#   over the layer (3545 measured, 6.7 s)
+PACK_CLOUD_POROSITY = 0.75   # ... randomPeriPack fills its initial cell to about this porosity
+PACK_EXTRA_DEPTH = 1.2       # ... tiled this x the depth high, trimmed at the depth once settled
+PACK_FRICTION_DEG = math.degrees(0.1)
+#   ... and settled at randomPeriPack's friction (0.1 rad): it keeps the packing's porosity,
+#   0.38-0.39 (the paper's 1605 kg/m³), where frictionless settling densifies it to 0.37
+#   and hovers at a high unbalanced force (IMPACT.md)
 FORMED_UNBALANCED = 0.1      # bed formed (end of the fall): unbalanced force ratio below
 FORMED_SPEED_FRAC = 0.02     # ... and rms speed below this x sqrt(G g d_mean)
 REST_UNBALANCED = 0.05       # layer at rest: unbalanced force ratio below this (a
@@ -130,8 +138,8 @@ os.makedirs(OUT, exist_ok=True)
 if P["rolling_law"] not in ("paper", "yade"):
     sys.stderr.write("rolling_law must be 'paper' or 'yade'\n")
     sys.exit(yc.EXIT_BAD_INPUT)
-if P["deposition_method"] not in ("accelerated", "plain"):
-    sys.stderr.write("deposition_method must be 'accelerated' or 'plain'\n")
+if P["deposition_method"] not in ("accelerated", "plain", "packed"):
+    sys.stderr.write("deposition_method must be 'accelerated', 'plain' or 'packed'\n")
     sys.exit(yc.EXIT_BAD_INPUT)
 
 LX, LY, H = [float(v) for v in P["layer_size_m"]]
@@ -169,6 +177,9 @@ class S:
     dep_log = []
     last_quench = 0.0
     quenches = 0
+    pack_porosity = None
+    pack_cell_particles = 0
+    pack_wall_s = 0.0
 
 
 def find_engine(cls):
@@ -196,7 +207,48 @@ def layer_mass_estimate():
 
 # ------------------------------------------------------------ deposition
 
+def periodic_packing(n_cell):
+    """'packed' deposition, step 1: a random dense packing of about n_cell
+    grains in a periodic cube, made by YADE's own pack.randomPeriPack (a
+    loose periodic cloud compressed isotropically with PeriIsoCompressor, at
+    a friction of 0.1 rad, in a scene of its own). A periodic packing tiles
+    space without seams, so it can be repeated over a layer of any extent
+    (SpherePack.cellFill). Its porosity, 0.38-0.39, is the paper's (1605
+    kg/m³ is 0.383 for grains of 2600 kg/m³)."""
+    side = (n_cell * layer_mass_estimate() / (1.0 - PACK_CLOUD_POROSITY)) ** (1.0 / 3.0)
+    t0 = time.time()
+    sp = pack.randomPeriPack(radius=R_MEAN, initSize=Vector3(side, side, side), rRelFuzz=SPREAD,
+                             seed=int(P["seed"]), noPrint=True)
+    size = sp.cellSize
+    vs = sum(4.0 / 3.0 * math.pi * r ** 3 for _, r in sp)
+    S.pack_porosity = 1.0 - vs / (size[0] * size[1] * size[2])
+    S.pack_cell_particles = len(sp)
+    S.pack_wall_s = time.time() - t0
+    wrapped = pack.SpherePack()   # centres into [0, size): cellFill repeats from the origin
+    for c, r in sp:
+        wrapped.add(Vector3(*(c[i] % size[i] for i in range(3))), r)
+    wrapped.cellSize = size
+    return wrapped
+
+
+def packed_layer():
+    """'packed' deposition, step 2: the periodic packing repeated over the
+    layer, keeping the grains that lie wholly inside the walls, up to
+    PACK_EXTRA_DEPTH x H: the grains next to the walls and the bottom,
+    where the cut left gaps, settle first; trim() then cuts the bed at H."""
+    n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / layer_mass_estimate()))
+    cell = periodic_packing(max(200, min(PACK_CELL_PARTICLES, n)))
+    top = H * PACK_EXTRA_DEPTH
+    cell.cellFill(Vector3(LX, LY, top + 2.0 * R_MEAN))
+    kept = pack.SpherePack()
+    for c, r in cell:
+        if r <= c[0] <= LX - r and r <= c[1] <= LY - r and r <= c[2] <= top:
+            kept.add(c, r)
+    return kept
+
+
 def build_scene():
+    packed = packed_layer() if P["deposition_method"] == "packed" else None
     O.reset()
     O.tags["grainlab_kind"] = "impact"
     O.tags["grainlab_prep_key"] = LAYER_KEY
@@ -204,22 +256,26 @@ def build_scene():
     O.tags["grainlab_prep_params"] = json.dumps({k: P[k] for k in LAYER_PARAMS}, sort_keys=True)
     wm = wall_material()
     O.materials.append(wm)
-    gm = yc.grain_material(P, 0.0, 0.0, label="grainlab_grains_deposition")
+    friction = PACK_FRICTION_DEG if packed is not None else 0.0
+    gm = yc.grain_material(P, friction, 0.0, label="grainlab_grains_deposition")
     O.materials.append(gm)
 
     v_mean = layer_mass_estimate()
-    n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / v_mean * (1.0 + EXTRA_PARTICLES)))
-    porosities = CLOUD_POROSITY if P["deposition_method"] == "accelerated" else PLAIN_CLOUD_POROSITY
-    sp = None
-    for cloud_porosity in porosities:
-        h0 = n * v_mean / (LX * LY * (1.0 - cloud_porosity))
-        sp = pack.SpherePack()
-        got = sp.makeCloud(Vector3(0, 0, 0), Vector3(LX, LY, h0), R_MEAN, SPREAD, n, False,
-                           -1, seed=int(P["seed"]))
-        if got == n and len(sp) == n:
-            break
-    if len(sp) != n:
-        raise RuntimeError("makeCloud made %d particles instead of %d" % (len(sp), n))
+    if packed is not None:
+        sp, h0, cloud_porosity = packed, H * PACK_EXTRA_DEPTH, S.pack_porosity
+    else:
+        n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / v_mean * (1.0 + EXTRA_PARTICLES)))
+        porosities = CLOUD_POROSITY if P["deposition_method"] == "accelerated" else PLAIN_CLOUD_POROSITY
+        sp = None
+        for cloud_porosity in porosities:
+            h0 = n * v_mean / (LX * LY * (1.0 - cloud_porosity))
+            sp = pack.SpherePack()
+            got = sp.makeCloud(Vector3(0, 0, 0), Vector3(LX, LY, h0), R_MEAN, SPREAD, n, False,
+                               -1, seed=int(P["seed"]))
+            if got == n and len(sp) == n:
+                break
+        if len(sp) != n:
+            raise RuntimeError("makeCloud made %d particles instead of %d" % (len(sp), n))
     S.cloud_height = h0
     S.cloud_porosity = cloud_porosity
     t = 2.0 * R_MEAN
@@ -449,6 +505,9 @@ def prepare():
         "deposition_gravity_factor": S.gravity_factor,
         "cloud_porosity": S.cloud_porosity,
         "cloud_height_m": S.cloud_height,
+        "pack_cell_porosity": S.pack_porosity,
+        "pack_cell_particles": S.pack_cell_particles,
+        "pack_wall_time_s": S.pack_wall_s,
         "deposition_stages": S.dep_log,
         "deposition_quenches": S.quenches,
         "deposition_iterations": int(O.iter),
@@ -805,6 +864,8 @@ builtins_ns = __import__("builtins")
 builtins_ns.grainlab_tick = grainlab_tick
 builtins_ns.grainlab_progress = grainlab_progress
 builtins_ns.grainlab_impulse = grainlab_impulse
+
+
 
 
 def die_diverged():

@@ -105,6 +105,21 @@ def test_layer_is_dense_and_at_rest(layer):
     assert info["smaller_than_paper"] is True
 
 
+def test_packed_layer_has_the_papers_density_and_is_at_rest(work):
+    """'packed' deposition (a periodic random dense packing tiled over the
+    layer, settled under g): the paper's 1605 kg/m³ is porosity 0.383 at
+    2600 kg/m³; randomPeriPack's packings at 0.1 rad come out at 0.38-0.39,
+    so the inner porosity must be within 0.015 of the paper's."""
+    out = run_job(work / "packed", params(deposition_method="packed"), "prepare",
+                  work / "packed.yade.gz")
+    info = out["layer"]
+    assert abs(info["inner_porosity"] - 0.383) < 0.015, info["inner_porosity"]
+    assert abs(info["static_bottom_force_n"] / info["layer_weight_n"] - 1.0) < 0.01
+    assert abs(info["layer_depth_m"] - LAYER_M[2]) < 0.1, info["layer_depth_m"]
+    assert info["particles_trimmed"] > 0 and not info["warnings"], info["warnings"]
+    assert info["deposition_method"] == "packed" and info["pack_cell_particles"] > 1000
+
+
 def test_outputs_and_record_spacing(runs):
     for name, out in runs.items():
         a = out["arrays"]

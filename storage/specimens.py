@@ -59,6 +59,12 @@ def reset_specimen(*, session: Session, specimen_id: str, reason: str) -> None:
                     .values(state="queued"))
 
 
+def still_wanted(*, session: Session, specimen_id: str) -> bool:
+    """Whether any case still waits on this specimen (queued or preparing)."""
+    return session.scalar(select(Case.id).where(Case.specimen_id == specimen_id,
+                                                Case.state.in_(("queued", "preparing"))).limit(1)) is not None
+
+
 def cases_waiting_on(*, session: Session, specimen_id: str) -> list[tuple[int, int]]:
     return list(session.execute(select(Case.id, Case.priority)
                                 .where(Case.specimen_id == specimen_id, Case.state == "queued")))

@@ -212,16 +212,25 @@ def prepare_specimen(specimen_id: str) -> None:
     started = time.monotonic()
 
     def on_tick(progress: dict[str, Any] | None) -> bool:
-        fraction, status = _status(progress, started)  # shown on the waiting cases
+        """Beat, show progress on the waiting cases; stop when no case waits any more (all cancelled)."""
+        fraction, status = _status(progress, started)
         with session_scope() as session:
             specimen_store.beat_specimen(session=session, specimen_id=specimen_id,
                                          status={**status, "phase": "prepare", "specimen_fraction": fraction})
-        return True
+            return specimen_store.still_wanted(session=session, specimen_id=specimen_id)
 
     try:
         outcome = _launch(kind_name, params, "prepare", target, out_dir, on_tick)
     except OSError as exc:
         outcome = ChildOutcome(returncode=None, tail=f"could not start YADE: {exc}")
+    if outcome.cancelled:  # nobody waits for it: back to pending, a later study prepares it afresh
+        log.info("specimen %s: preparation stopped, no case waits on it", specimen_id)
+        with session_scope() as session:
+            specimen_store.reset_specimen(session=session, specimen_id=specimen_id,
+                                          reason="preparation stopped: every case waiting on it was cancelled")
+        shutil.rmtree(out_dir, ignore_errors=True)
+        _dispatch_waiting(specimen_id)  # a case submitted meanwhile
+        return
     ok, reason, relative, checksum, info = outcome.ok and target.exists(), None, None, None, {}
     if ok:
         relative = files.specimen_path(specimen_id)

@@ -62,6 +62,20 @@ def test_cancel_kills_the_running_child_within_5_seconds(fresh_stack):
                     == "cancelled", 10, "the attempt closed as cancelled")
 
 
+def test_cancelling_every_waiting_case_stops_the_specimen_preparation(fresh_stack):
+    study = submit(fresh_stack, {"n_particles": 4000, "axial_strain_max": 0.01}, name="cancel-prep")
+    with fresh_stack.client() as c:
+        case = wait_for(lambda: next((x for x in c.get(f"/api/studies/{study['id']}/cases").json()["items"]
+                                      if x["state"] == "preparing" and x["status"]), None),
+                        120, "the specimen being prepared")
+        assert yade_children(fresh_stack)
+        assert c.post(f"/api/studies/{study['id']}/cancel").status_code == 200
+        wait_for(lambda: not yade_children(fresh_stack), 15, "the preparing YADE child gone", step=0.2)
+        specimen = c.get(f"/api/specimens/{case['specimen']}").json()
+    # back to pending, not failed: a later study with the same specimen prepares it afresh
+    assert specimen["state"] == "pending" and "cancelled" in specimen["reason"], specimen
+
+
 def test_a_worker_killed_mid_case_is_replaced_and_the_case_completes(fresh_stack):
     study = submit(fresh_stack, {"n_particles": 600, "axial_strain_max": 0.15})
     case = wait_for(lambda: running_case(fresh_stack, study["id"]), 240, "a running case")

@@ -58,13 +58,15 @@ class ImpactParams(MaterialParams):
                     "too, so it breaks the impulse balance; its work is reported in "
                     "damping_dissipation.",
         json_schema_extra=unit("1"))
-    deposition_method: Literal["accelerated", "plain", "packed"] = Field(
-        "accelerated",
-        description="How the layer is deposited (frictionless in all three): 'accelerated' drops "
-                    "a dense cloud under 10 g, trims the bed to the depth and settles it under g; "
-                    "'plain' drops a loose cloud under g (the reference, slower); 'packed' "
-                    "compresses a periodic cell of up to 4000 grains to the layer's mean stress, "
-                    "tiles it over the layer and settles it under g (fastest for large layers).")
+    deposition_method: Literal["packed", "accelerated", "plain"] = Field(
+        "packed",
+        description="How the layer is made. 'packed' (default): a periodic random dense packing "
+                    "of about 4000 grains (YADE's randomPeriPack) tiled over the layer, settled "
+                    "under g at 0.1 rad of friction and trimmed to the depth: the paper's 1605 "
+                    "kg/m³, and minutes instead of hours at paper scale. 'accelerated': a "
+                    "frictionless cloud falling under 10 g, trimmed, settled under g (denser: "
+                    "about 1640 kg/m³). 'plain': a loose frictionless cloud falling under g "
+                    "(the reference, slowest).")
     deposition_damping: float = Field(0.7, ge=0.0, le=0.95,
                                       description="Local damping during the deposition only.",
                                       json_schema_extra=unit("1"))

@@ -4,13 +4,13 @@ Each run is the real script in a real ``yade`` child::
 
     yade -n -j 1 -x simulations/scripts/impact.py job.json
 
-One layer (LAYER_M, about 2,700 particles of the paper's size, instead of the
-paper's 20 × 20 × 3.89 m and 200,000) is deposited once by a module fixture and
-shared by the three impact cases, as the service shares it. The layer is
+One layer (LAYER_M, about 2,500 particles of the paper's size, instead of the
+paper's 20 × 20 × 3.89 m and 200,000) is made once ('packed', the default) by a
+module fixture and shared by the three impact cases, as the service shares it. The layer is
 shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
-as the paper's energy terms suggest. Runtime about 2-3 minutes on one core
-(deposition about 1 minute, each 0.5 s impact 15-30 s).
+as the paper's energy terms suggest. Runtime about 3 minutes on one core
+(each layer about 40 s, each 0.5 s impact 15-30 s).
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
 """
@@ -43,7 +43,7 @@ def params(**over):
         "normal_modulus_mpa": 100.0, "stiffness_ratio": 0.3, "friction_angle_deg": 45.0,
         "beta_r": 0.2, "rolling_law": "paper", "damping": 0.0, "layer_size_m": LAYER_M,
         "projectile_radius_m": 0.5, "impact_velocity_m_s": 20.0, "projectile_density_kg_m3": 2600.0,
-        "duration_s": DURATION_S, "deposition_method": "accelerated", "deposition_damping": 0.7,
+        "duration_s": DURATION_S, "deposition_method": "packed", "deposition_damping": 0.7,
         "record_interval_s": 5e-4,
     }
     p.update(over)
@@ -91,33 +91,33 @@ def runs(work, layer):
     return {name: run_job(work / name, p, "run", layer["path"]) for name, p in cases.items()}
 
 
-def test_layer_is_dense_and_at_rest(layer):
+def test_layer_has_the_papers_density_and_is_at_rest(layer):
+    """The default 'packed' layer (a periodic random dense packing tiled over
+    the layer, settled under g): the paper's 1605 kg/m³ is porosity 0.383 at
+    2600 kg/m³; randomPeriPack's packings at 0.1 rad come out at 0.38-0.39,
+    so the inner porosity must be within 0.015 of the paper's."""
     info = layer["layer"]
-    # a frictionless deposit: porosity 0.36-0.37 inside, looser along the walls;
-    # the paper's 1605 kg/m³ at 2600 kg/m³ is porosity 0.383
-    assert 0.33 < info["inner_porosity"] < 0.40, info["inner_porosity"]
-    assert 0.33 < info["porosity"] < 0.42, info["porosity"]
+    assert info["deposition_method"] == "packed" and info["pack_cell_particles"] > 1000
+    assert abs(info["inner_porosity"] - 0.383) < 0.015, info["inner_porosity"]
+    # looser along the walls, where the tiling was cut
+    assert 0.38 < info["porosity"] < 0.45, info["porosity"]
     # at rest under gravity: the bottom carries the weight (walls are smooth), 1 %
     assert abs(info["static_bottom_force_n"] / info["layer_weight_n"] - 1.0) < 0.01
     # trimmed to the requested depth, within one particle radius
-    assert abs(info["layer_depth_m"] - LAYER_M[2]) < 0.1
+    assert info["particles_trimmed"] > 0 and not info["warnings"], info["warnings"]
+    assert abs(info["layer_depth_m"] - LAYER_M[2]) < 0.1, info["layer_depth_m"]
     assert 2000 < info["particle_count"] < 3500
     assert info["smaller_than_paper"] is True
 
 
-def test_packed_layer_has_the_papers_density_and_is_at_rest(work):
-    """'packed' deposition (a periodic random dense packing tiled over the
-    layer, settled under g): the paper's 1605 kg/m³ is porosity 0.383 at
-    2600 kg/m³; randomPeriPack's packings at 0.1 rad come out at 0.38-0.39,
-    so the inner porosity must be within 0.015 of the paper's."""
-    out = run_job(work / "packed", params(deposition_method="packed"), "prepare",
-                  work / "packed.yade.gz")
-    info = out["layer"]
-    assert abs(info["inner_porosity"] - 0.383) < 0.015, info["inner_porosity"]
+def test_accelerated_deposit_is_denser_and_at_rest(work):
+    """The frictionless 'accelerated' deposit: porosity 0.36-0.37 inside,
+    denser than the paper's 0.383, at rest and trimmed to the depth."""
+    info = run_job(work / "accelerated", params(deposition_method="accelerated"), "prepare",
+                   work / "accelerated.yade.gz")["layer"]
+    assert 0.33 < info["inner_porosity"] < 0.38, info["inner_porosity"]
     assert abs(info["static_bottom_force_n"] / info["layer_weight_n"] - 1.0) < 0.01
     assert abs(info["layer_depth_m"] - LAYER_M[2]) < 0.1, info["layer_depth_m"]
-    assert info["particles_trimmed"] > 0 and not info["warnings"], info["warnings"]
-    assert info["deposition_method"] == "packed" and info["pack_cell_particles"] > 1000
 
 
 def test_outputs_and_record_spacing(runs):
@@ -150,21 +150,22 @@ def test_max_projectile_force_grows_with_velocity(runs):
 def test_rolling_resistance_reduces_penetration(runs):
     with_r, without = runs["v20_b02"], runs["v20_b0"]
     aw, a0 = with_r["attrs"], without["attrs"]
-    # paper (Fig 5b, c): with rolling resistance the projectile rebounds; without it
-    # it keeps going down (0.28 m at the first impact vs 0.77 m). Here the rigid
-    # bottom 1.2 m below makes both rebound, but the rebound with rolling resistance is
-    # much higher: measured 0.85 m vs 0.26 m above the touching height (0.5 s). Require 1.5x.
+    # paper (Fig 5b, c): with rolling resistance the projectile rebounds (first impact
+    # 0.28 m); without it it keeps going down (0.77 m at rest). On the packed layer at
+    # the paper's density, measured 0.24 m then a rebound vs 0.51 m and no rebound.
     def rebound(out):
         z = out["arrays"]["projectile_penetration"]
         return -float(np.min(z[int(np.argmax(z)):]))
-    assert rebound(with_r) > 1.5 * rebound(without), (rebound(with_r), rebound(without))
-    # and Z at the end of the run is deeper without rolling (measured -0.17 vs -0.85 m)
+    z0 = without["arrays"]["projectile_penetration"]
+    # without rolling: no rebound, Z at the end within 10 % of its maximum
+    assert a0["final_penetration"] > 0.9 * float(np.max(z0)), (a0["final_penetration"], np.max(z0))
+    # with rolling: it leaves the layer again (climbs above its first maximum by > 0.1 m)
+    assert rebound(with_r) + aw["max_penetration"] > 0.1, rebound(with_r)
+    # deeper without rolling: paper 0.77 vs 0.33 m (2.3x); require 1.5x on the maximum
+    assert a0["max_penetration"] > 1.5 * aw["max_penetration"], (a0["max_penetration"], aw["max_penetration"])
     assert a0["final_penetration"] > aw["final_penetration"] + 0.1
-    # the first impact's maximum penetration is larger without rolling, only slightly
-    # at this depth (measured 0.251 vs 0.241 m): require "larger"
-    assert a0["max_penetration"] > aw["max_penetration"]
     # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %);
-    # measured 3-8 % smaller at this scale: require "not larger" within 2 %
+    # measured 3 % smaller at this scale: require "not larger" within 2 %
     assert a0["max_projectile_force"] < 1.02 * aw["max_projectile_force"]
 
 

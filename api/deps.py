@@ -19,6 +19,15 @@ def get_session() -> Iterator[Session]:
         yield session
 
 
+async def settings() -> Settings:
+    """The settings, without a thread-pool hop (FastAPI runs sync dependencies in a thread;
+    these checks never block, and every request passes through them)."""
+    return get_settings()
+
+
+SettingsDep = Annotated[Settings, Depends(settings)]
+
+
 bearer = HTTPBearer(auto_error=False, description="GRAINLAB_API_TOKEN (writes) or GRAINLAB_READ_TOKEN (reads)")
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Security(bearer)]
 
@@ -31,20 +40,19 @@ def _matches(given: str, expected: str) -> bool:
     return bool(expected) and hmac.compare_digest(given.encode(), expected.encode())
 
 
-def require_write(credentials: Credentials, settings: Annotated[Settings, Depends(get_settings)]) -> str:
+async def require_write(credentials: Credentials, config: SettingsDep) -> str:
     token = _token(credentials)
-    if not _matches(token, settings.api_token):
+    if not _matches(token, config.api_token):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid 'Authorization: Bearer <token>' is required",
                             headers={"WWW-Authenticate": "Bearer"})
     return token
 
 
-def require_read(request: Request, credentials: Credentials,
-                 settings: Annotated[Settings, Depends(get_settings)]) -> None:
-    if not settings.read_token:
+async def require_read(request: Request, credentials: Credentials, config: SettingsDep) -> None:
+    if not config.read_token:
         return
     token = _token(credentials) or request.query_params.get("token", "")
-    if not (_matches(token, settings.read_token) or _matches(token, settings.api_token)):
+    if not (_matches(token, config.read_token) or _matches(token, config.api_token)):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
                             headers={"WWW-Authenticate": "Bearer"})
 
@@ -55,5 +63,4 @@ CaseId = Annotated[int, Path(ge=1, le=MAX_ID, description="A case's id")]
 Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 
 SessionDep = Annotated[Session, Depends(get_session)]
-SettingsDep = Annotated[Settings, Depends(get_settings)]
 WriteToken = Annotated[str, Depends(require_write)]

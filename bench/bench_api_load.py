@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -78,12 +80,28 @@ async def _load(url: str, path: str, clients: int, requests: int) -> dict:
             "throughput_per_s": round(len(latencies) / wall, 1)}
 
 
+def _wrk(url: str, path: str, clients: int, seconds: float) -> dict:
+    """The same measurement with wrk (a C load generator: it leaves the cores to the server)."""
+    out = subprocess.run(["wrk", "-t1", f"-c{clients}", f"-d{seconds:g}s", "--latency", url + path],
+                         capture_output=True, text=True, check=True).stdout
+    unit = {"us": 1e-3, "ms": 1.0, "s": 1e3}
+    pct = {p: float(v) * unit[u] for p, v, u in re.findall(r"^\s+(50|99)%\s+([\d.]+)(us|ms|s)\s*$", out, re.M)}
+    rate = float(re.search(r"Requests/sec:\s+([\d.]+)", out).group(1))
+    errors = re.search(r"Non-2xx or 3xx responses: (\d+)", out)
+    return {"tool": "wrk", "requests": int(re.search(r"(\d+) requests in", out).group(1)),
+            "p50_ms": round(pct["50"], 2), "p99_ms": round(pct["99"], 2), "throughput_per_s": rate,
+            "non_2xx": int(errors.group(1)) if errors else 0}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cases", type=int, default=1000)
     ap.add_argument("--clients", type=int, default=50)
     ap.add_argument("--requests", type=int, default=2000)
     ap.add_argument("--workers", type=int, default=1, help="uvicorn worker processes")
+    ap.add_argument("--tool", choices=("auto", "wrk", "httpx"), default="auto",
+                    help="load generator: wrk when installed (auto), else httpx from Python")
+    ap.add_argument("--seconds", type=float, default=10.0, help="wrk: seconds per endpoint")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -105,10 +123,15 @@ def main(argv: list[str] | None = None) -> dict:
                     break
                 except httpx.HTTPError:
                     time.sleep(0.2)
+            use_wrk = args.tool == "wrk" or (args.tool == "auto" and shutil.which("wrk"))
             result = {"cases": args.cases, "clients": args.clients, "cpus": os.cpu_count(),
-                      "get_study": asyncio.run(_load(stack.url, f"/api/studies/{sid}", args.clients, args.requests)),
-                      "get_cases": asyncio.run(_load(stack.url, f"/api/studies/{sid}/cases", args.clients,
-                                                     max(args.clients, args.requests // 20)))}
+                      "api_workers": args.workers}
+            for name, path in (("get_study", f"/api/studies/{sid}"), ("get_cases", f"/api/studies/{sid}/cases")):
+                if use_wrk:
+                    result[name] = _wrk(stack.url, path, args.clients, args.seconds)
+                else:
+                    n = args.requests if name == "get_study" else max(args.clients, args.requests // 20)
+                    result[name] = {"tool": "httpx", **asyncio.run(_load(stack.url, path, args.clients, n))}
             t0 = time.perf_counter()
             httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
             result["dataset_build_s"] = round(time.perf_counter() - t0, 2)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from typing import Any
 
-from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Integer, String, Text
+from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, String, Text
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 from sqlalchemy.types import TypeDecorator
 
@@ -100,6 +100,9 @@ class Case(Base):
 
     study: Mapped[Study] = relationship(back_populates="cases")
     attempts: Mapped[list[Attempt]] = relationship(back_populates="case", order_by="Attempt.number")
+
+    # a study's version (storage.studies.study_version) is read off this index alone
+    __table_args__ = (Index("ix_cases_study_updated", "study_id", "updated_at"),)
 
 
 class Attempt(Base):

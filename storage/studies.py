@@ -107,6 +107,14 @@ def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str
     return out
 
 
+def study_version(*, session: Session, study_id: int) -> tuple:
+    """Changes whenever any of the study's cases changes (state, progress, summary): the
+    latest update time and the number of cases, read off one index."""
+    latest, n = session.execute(select(func.max(Case.updated_at), func.count())
+                                .where(Case.study_id == study_id)).one()
+    return (latest.isoformat() if latest else None, n)
+
+
 def aggregate_state(counts: dict[str, int], total: int) -> str:
     """One word for a study from the states of its cases."""
     finished = sum(counts.get(s, 0) for s in FINISHED)

@@ -7,15 +7,16 @@ import json
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
-from fastapi.responses import FileResponse, StreamingResponse
+from fastapi.responses import FileResponse, Response, StreamingResponse
 from pydantic import ValidationError
 
 from storage import cases as case_store
 from storage import datasets, files, results
 from storage.db import session_scope
-from storage.studies import case_counts, get_study, list_studies
+from storage.studies import case_counts, get_study, list_studies, study_version
 from workers import dispatch
 
+from ..cache import VersionedCache
 from ..deps import Offset, SessionDep, SettingsDep, StudyId, WriteToken, require_read
 from ..ratelimit import limit_submissions
 from ..errors import field_errors, unprocessable
@@ -92,20 +93,48 @@ def _study(session, study_id: int):
         raise HTTPException(404, str(exc)) from None
 
 
+_study_bodies = VersionedCache()
+
+
 @router.get("/{study_id}", response_model=StudyPublic, responses={404: {"model": ErrorBody}})
-def study(study_id: StudyId, session: SessionDep):
+async def study(study_id: StudyId) -> Response:
     """A study's state, counts of cases by state and progress 0..1."""
-    row = _study(session, study_id)
-    return study_public(row, case_counts(session=session, study_ids=[row.id]))
+    # What every dashboard and client polls. It runs on the event loop, not in the thread
+    # pool: its queries are two primary-key/index lookups (well under a millisecond), and
+    # the thread-pool round trips of a sync route and session dependency cost more than
+    # the work itself (bench/README.md, "The API under load").
+    def build() -> bytes:  # 404 when there is no such study (nothing is cached then)
+        row = _study(session, study_id)
+        return study_public(row, case_counts(session=session, study_ids=[row.id])).model_dump_json().encode()
+
+    with session_scope() as session:
+        body = _study_bodies.get_or_build(study_id, study_version(session=session, study_id=study_id), build)
+    return Response(body, media_type="application/json")
+
+
+_case_pages = VersionedCache(size=32)  # pages of up to 1000 cases, about 1 MB each
 
 
 @router.get("/{study_id}/cases", response_model=CasePage, responses={404: {"model": ErrorBody}})
-def study_cases(study_id: StudyId, session: SessionDep, offset: Offset = 0,
-                limit: Annotated[int, Query(ge=1, le=1000)] = 1000):
+async def study_cases(study_id: StudyId, offset: Offset = 0,
+                      limit: Annotated[int, Query(ge=1, le=1000)] = 1000) -> Response:
     """A study's cases: parameters, state, progress and summary scalars."""
-    _study(session, study_id)
-    rows, total = case_store.list_cases(session=session, study_id=study_id, offset=offset, limit=limit)
-    return CasePage(total=total, offset=offset, limit=limit, items=[case_public(c) for c in rows])
+    # Serializing 1000 cases takes ~0.1 s: done once per change of the study, in a thread.
+    def build() -> bytes:
+        with session_scope() as session:
+            _study(session, study_id)
+            rows, total = case_store.list_cases(session=session, study_id=study_id, offset=offset, limit=limit)
+            return CasePage(total=total, offset=offset, limit=limit,
+                            items=[case_public(c) for c in rows]).model_dump_json().encode()
+
+    with session_scope() as session:
+        version = study_version(session=session, study_id=study_id)
+    key = (study_id, offset, limit)
+    body = _case_pages.get(key, version)
+    if body is None:
+        body = await asyncio.to_thread(build)
+        _case_pages.put(key, version, body)
+    return Response(body, media_type="application/json")
 
 
 @router.get("/{study_id}/dataset.nc", response_class=FileResponse,
@@ -154,9 +183,16 @@ async def study_events(study_id: StudyId, session: SessionDep):
     session.close()
 
     seen: dict[int, tuple] = {}
+    last_version: list = [None]
 
-    def poll() -> tuple[list[dict], dict]:
+    def poll() -> tuple[list[dict], dict | None]:
+        """The cases changed since the last poll and the study; nothing (one index lookup)
+        while no case has changed."""
         with session_scope() as s:
+            version = study_version(session=s, study_id=study_id)
+            if version == last_version[0]:
+                return [], None
+            last_version[0] = version
             row = get_study(session=s, study_id=study_id)
             public = study_public(row, case_counts(session=s, study_ids=[study_id]))
             changed = []
@@ -173,6 +209,10 @@ async def study_events(study_id: StudyId, session: SessionDep):
             changed, study_json = await asyncio.to_thread(poll)
             for item in changed:
                 yield f"event: case\ndata: {json.dumps(item)}\n\n"
+            if study_json is None:  # nothing changed
+                yield ": keep-alive\n\n"
+                await asyncio.sleep(1.0)
+                continue
             if study_json != last_study:
                 last_study = study_json
                 yield f"event: study\ndata: {json.dumps(study_json)}\n\n"

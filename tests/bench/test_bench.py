@@ -6,7 +6,8 @@ import json
 
 import pytest
 
-from bench import bench_api_load, bench_bookkeeping, bench_overhead, bench_scaling, bench_sharing, bench_threads
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_overhead, bench_scaling, bench_sharing,
+                   bench_threads)
 
 pytestmark = pytest.mark.slow
 
@@ -29,5 +30,14 @@ def test_threads_scaling_and_load_run(tmp_path, redis_url):
     assert bench_threads.main(["--particles", "300", "--cases", "2", "--strain", "0.01"])["cases_per_hour_2x1"] > 0
     rows = bench_scaling.main(["--counts", "300", "400", "--out", str(tmp_path / "s.json")])["rows"]
     assert all(r["s_per_1000_steps"] > 0 for r in rows) and (tmp_path / "s.png").exists()
-    load = bench_api_load.main(["--cases", "20", "--clients", "4", "--requests", "40"])
-    assert load["get_study"]["requests"] == 40 and load["dataset_build_s"] > 0
+    load = bench_api_load.main(["--cases", "20", "--clients", "4", "--requests", "40", "--seconds", "1"])
+    assert load["get_study"]["requests"] >= 40 and load["dataset_build_s"] > 0
+    assert load["get_study"].get("non_2xx", 0) == 0
+
+
+def test_deposition_and_impact_scaling_run(tmp_path):
+    result = bench_deposition.main(["--layer", "2", "2", "0.9", "--methods", "accelerated", "packed"])
+    assert [r["method"] for r in result["rows"]] == ["accelerated", "packed"]
+    assert all(abs(r["bottom_force_over_weight"] - 1) < 0.01 for r in result["rows"])
+    rows = bench_scaling.main(["--kind", "impact", "--counts", "300"])["rows"]
+    assert rows[0]["steps"] > 0 and rows[0]["s_per_1000_steps"] > 0

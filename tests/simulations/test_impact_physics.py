@@ -167,6 +167,8 @@ def test_rolling_resistance_reduces_penetration(runs):
     # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %);
     # measured 3 % smaller at this scale: require "not larger" within 2 %
     assert a0["max_projectile_force"] < 1.02 * aw["max_projectile_force"]
+    # ΔF_bot too (paper: 5537 vs 5736 kN, 3.5 %; measured 1.4 % smaller): the same bound
+    assert a0["max_bottom_force_increase"] < 1.02 * aw["max_bottom_force_increase"]
 
 
 def test_bottom_force_exceeds_and_lags_projectile_force(runs):

@@ -32,6 +32,11 @@ PAPER_TABLE2 = {
     4: (0.5, 16.6, 187, {0.0: (1403, 4451, 0.69), 0.2: (1446, 4671, 0.34)}),
 }
 PAPER_DENSITY = 1605.0
+DEPOSITION_NOTE = {
+    "packed": "a periodic random dense packing tiled over the layer, settled under g at 0.1 rad of friction",
+    "accelerated": "frictionless, falling under 10 g, trimmed, settled under g",
+    "plain": "frictionless, falling under g",
+}
 BETAS = (0.0, 0.2)
 RUN_ORDER = (3, 1, 4, 2)
 
@@ -243,6 +248,8 @@ def report(rows: list[dict], out: Path, wall_s: float, study_id: int, url_cmd: s
         raise RuntimeError(f"study {study_id}: no case finished")
     pngs = _plot(rows, out)
     a0 = done[0]["attrs"]
+    method = a0["layer_deposition_method"]
+    inner_density = (1.0 - a0["layer_inner_porosity"]) * done[0]["params"]["particle_density_kg_m3"]
     layer = done[0]["params"]["layer_size_m"]
     n = int(a0["layer_particle_count"])
     lx, ly, h = layer
@@ -259,10 +266,12 @@ def report(rows: list[dict], out: Path, wall_s: float, study_id: int, url_cmd: s
              f"{PAPER_PARTICLES:,}: the particle size is kept and the extent shrunk. The lateral walls are "
              f"{wall_dist:g} m from the impact point, {wall_dist / h:.2f} × the depth (paper 2.5-2.6 ×).", "",
              f"- porosity {a0['layer_porosity']:.3f} (inner, one diameter away from the boundaries: "
-             f"{a0['layer_inner_porosity']:.3f}); bulk density **{a0['layer_bulk_density']:.0f} kg/m³** against the "
-             f"paper's {PAPER_DENSITY:.0f} kg/m³ ({a0['layer_bulk_density'] / PAPER_DENSITY - 1:+.1%})",
-             f"- depth obtained {a0['layer_depth']:.3f} m; deposition `{a0['layer_deposition_method']}`, "
-             "frictionless, then φ = 45° and β_r of the case", ""]
+             f"{a0['layer_inner_porosity']:.3f}); bulk density {a0['layer_bulk_density']:.0f} kg/m³, "
+             f"inner **{inner_density:.0f} kg/m³**, against the paper's {PAPER_DENSITY:.0f} kg/m³ "
+             f"({inner_density / PAPER_DENSITY - 1:+.1%} inside; the bulk figure includes the looser grains "
+             "along the walls)",
+             f"- depth obtained {a0['layer_depth']:.3f} m; deposition `{method}` ({DEPOSITION_NOTE[method]}), "
+             "then φ = 45° and β_r of the case", ""]
     lines += ["## Against the paper's claims", "", "| claim | measured | holds |", "| --- | --- | --- |"]
     def cell(text: str) -> str:
         return text.replace("|", "\\|")

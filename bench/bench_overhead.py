@@ -3,8 +3,9 @@ netCDF, database) against the same script run directly in YADE, in alternating p
 
     .venv/bin/python -m bench.bench_overhead --particles 2000 --pairs 3
 
-Both sides do the same YADE work: a preparation child and a shear child. Each pair uses a new
-seed so that neither side can reuse the other's specimen or result.
+Both sides do the same YADE work: a preparation child and a shear child, with the same seed
+(the preparation's length depends on it). Each pair uses a new seed, so that the service cannot
+reuse a specimen or result of an earlier pair; the direct runs never touch the service's store.
 """
 
 from __future__ import annotations
@@ -30,11 +31,13 @@ def main(argv: list[str] | None = None) -> dict:
         stack = start_stack(work)
         try:
             for i in range(args.pairs):
-                params = {"n_particles": args.particles, "axial_strain_max": args.strain, "seed": 1000 + 2 * i}
+                # the same seed on both sides (the preparation's length depends on it); a new one
+                # per pair so that the service cannot reuse its own earlier specimen or result
+                params = {"n_particles": args.particles, "axial_strain_max": args.strain, "seed": 1000 + i}
                 prep = run_direct("triaxial", params, work, mode="prepare")
                 run = run_direct("triaxial", params, work, specimen=prep["specimen"])
                 direct.append(prep["wall_s"] + run["wall_s"])
-                spec = {"name": f"overhead-{i}", "kind": "triaxial", "base": {**params, "seed": 1001 + 2 * i}}
+                spec = {"name": f"overhead-{i}", "kind": "triaxial", "base": params}
                 final, wall = submit_and_wait(stack, spec)
                 assert final["state"] == "done", final
                 service.append(wall)

@@ -13,9 +13,19 @@ from __future__ import annotations
 import argparse
 import statistics
 import tempfile
+import time
+from datetime import datetime
 from pathlib import Path
 
 from .common import record, run_direct, start_stack, submit_and_wait
+
+
+def _case_end(stack, study_id: int) -> float:
+    """When the study's last attempt ended, as a Unix time."""
+    with stack.client() as c:
+        cases = c.get(f"/api/studies/{study_id}/cases").json()["items"]
+        ends = [a["ended_at"] for x in cases for a in c.get(f"/api/cases/{x['id']}").json()["attempts"]]
+    return max(datetime.fromisoformat(e.replace("Z", "+00:00")).timestamp() for e in ends)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -38,9 +48,11 @@ def main(argv: list[str] | None = None) -> dict:
                 run = run_direct("triaxial", params, work, specimen=prep["specimen"])
                 direct.append(prep["wall_s"] + run["wall_s"])
                 spec = {"name": f"overhead-{i}", "kind": "triaxial", "base": params}
-                final, wall = submit_and_wait(stack, spec)
+                t_submit = time.time()
+                final, _ = submit_and_wait(stack, spec)
                 assert final["state"] == "done", final
-                service.append(wall)
+                # end of the case on the server's clock (same machine), not when the 0.5 s poll saw it
+                service.append(_case_end(stack, final["id"]) - t_submit)
         finally:
             stack.stop_all()
     d, s = statistics.median(direct), statistics.median(service)

@@ -64,7 +64,7 @@ def _test_of(radius: float, velocity: float) -> int:
 def _parse_time(text: str | None) -> float | None:
     if not text:
         return None
-    return datetime.fromisoformat(text.replace("Z", "+00:00")).timestamp()
+    return datetime.fromisoformat(text).timestamp()
 
 
 def _rows(client: Client, study_id: int) -> list[dict]:
@@ -105,6 +105,23 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
     sel = [(b, _one(rows, 3, b)) for b in BETAS]
     sel = [(b, r) for b, r in sel if r is not None]
     names = []
+
+    def save(fig, name: str) -> None:
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=100)
+        plt.close(fig)
+        names.append(name)
+
+    def dress(ax, ylabel: str, title: str, legend_size: int = 8) -> None:
+        ax.set(xlabel="time [ms]", ylabel=ylabel, title=title)
+        ax.grid(alpha=.3)
+        ax.legend(fontsize=legend_size)
+
+    def panel_per_case():
+        """A row of panels, one per β_r of test 3: the figure and [(axis, β_r, row)]."""
+        fig, axes = plt.subplots(1, len(sel), figsize=(6.5 * len(sel), 4.2), squeeze=False)
+        return fig, [(ax, b, r) for ax, (b, r) in zip(axes.flat, sel)]
+
     # Fig 5: (a) F_boul, (b) V_z, (c) Z, (d) E_k, (e) E_d, (f) Ē
     panels = [("projectile_force_z", 1e-3, "F_boul [kN]", "(a) force on the projectile"),
               ("projectile_velocity_z", 1.0, "V_z [m/s]", "(b) projectile velocity"),
@@ -117,40 +134,29 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
         for b, r in sel:
             ds = r["ds"]
             ax.plot(ds["time"] * 1e3, ds[var] * scale, label=f"β_r = {b:g}", lw=1.1)
-        ax.set(xlabel="time [ms]", ylabel=ylabel, title=title)
-        ax.grid(alpha=.3)
-        ax.legend(fontsize=8)
+        dress(ax, ylabel, title)
     fig.suptitle("Fig 5: R_b = 0.5 m, V_z0 = 20 m/s (test 3)")
-    fig.tight_layout()
-    fig.savefig(out / "fig5.png", dpi=100)
-    plt.close(fig)
-    names.append("fig5.png")
+    save(fig, "fig5.png")
 
     # bottom force against projectile force, first 150 ms
-    fig, axes = plt.subplots(1, len(sel), figsize=(6.5 * len(sel), 4.2), squeeze=False)
-    for ax, (b, r) in zip(axes.flat, sel):
+    fig, cells = panel_per_case()
+    for ax, b, r in cells:
         ds, a = r["ds"], r["attrs"]
         t = ds["time"].values * 1e3
         keep = t <= 150
         dfb = ds["bottom_force_z"].values - a["static_bottom_force"]
         ax.plot(t[keep], ds["projectile_force_z"].values[keep] / 1e3, label="F_boul")
         ax.plot(t[keep], dfb[keep] / 1e3, label="ΔF_bot")
-        ax.set(xlabel="time [ms]", ylabel="force [kN]",
-               title=f"test 3, β_r = {b:g}: ΔF_bot lags F_boul by {a['bottom_force_lag'] * 1e3:.1f} ms")
-        ax.grid(alpha=.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "bottom_force.png", dpi=100)
-    plt.close(fig)
-    names.append("bottom_force.png")
+        dress(ax, "force [kN]", f"test 3, β_r = {b:g}: ΔF_bot lags F_boul by {a['bottom_force_lag'] * 1e3:.1f} ms")
+    save(fig, "bottom_force.png")
 
     # where the energy goes (test 3)
-    fig, axes = plt.subplots(1, len(sel), figsize=(6.5 * len(sel), 4.2), squeeze=False)
+    fig, cells = panel_per_case()
     terms = [("projectile_kinetic_energy", "projectile E_k"), ("layer_kinetic_energy", "layer E_k"),
              ("strain_energy", "strain"), ("friction_dissipation", "friction (shearDissip)"),
              ("contact_opening_bending_loss", "bending energy of opened contacts"),
              ("damping_dissipation", "local damping")]
-    for ax, (b, r) in zip(axes.flat, sel):
+    for ax, b, r in cells:
         ds = r["ds"]
         for var, label in terms:
             if var in ds:
@@ -158,13 +164,8 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
         if "potential_energy" in ds:
             ax.plot(ds["time"] * 1e3, ds["potential_energy"] / 1e3, label="ΔE_pot since release", lw=1.1,
                     ls="--")
-        ax.set(xlabel="time [ms]", ylabel="energy [kJ]", title=f"test 3, β_r = {b:g}: energy terms")
-        ax.grid(alpha=.3)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "energy_terms.png", dpi=100)
-    plt.close(fig)
-    names.append("energy_terms.png")
+        dress(ax, "energy [kJ]", f"test 3, β_r = {b:g}: energy terms", legend_size=7)
+    save(fig, "energy_terms.png")
     return names
 
 

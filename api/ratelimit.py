@@ -17,9 +17,7 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 
-from core.config import Settings, get_settings
-
-from .deps import require_write
+from .deps import SettingsDep, require_write
 
 
 class TokenBucket:
@@ -59,7 +57,7 @@ _lock = threading.Lock()
 
 
 def limit_submissions(request: Request, token: Annotated[str, Depends(require_write)],
-                      settings: Annotated[Settings, Depends(get_settings)]) -> None:
+                      settings: SettingsDep) -> None:
     if settings.rate_limit_per_min <= 0:
         return
     key = hashlib.sha256(token.encode()).hexdigest()

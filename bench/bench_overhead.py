@@ -23,9 +23,8 @@ from .common import record, run_direct, start_stack, submit_and_wait
 def _case_end(stack, study_id: int) -> float:
     """When the study's last attempt ended, as a Unix time."""
     with stack.client() as c:
-        cases = c.get(f"/api/studies/{study_id}/cases").json()["items"]
-        ends = [a["ended_at"] for x in cases for a in c.get(f"/api/cases/{x['id']}").json()["attempts"]]
-    return max(datetime.fromisoformat(e.replace("Z", "+00:00")).timestamp() for e in ends)
+        cases = c.get(f"/api/studies/{study_id}/cases").json()["items"]  # each with its attempts
+    return max(datetime.fromisoformat(a["ended_at"]).timestamp() for x in cases for a in x["attempts"])
 
 
 def main(argv: list[str] | None = None) -> dict:

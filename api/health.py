@@ -13,6 +13,11 @@ from .schemas import Health
 WORKER_KEY = "grainlab:worker:"
 
 
+def worker_key(queue: str, name: str) -> str:
+    """The beacon a worker of this queue keeps alive: deployments sharing a Redis have their own."""
+    return f"{WORKER_KEY}{queue}:{name}"
+
+
 def check_health() -> Health:
     settings = get_settings()
     try:
@@ -26,7 +31,8 @@ def check_health() -> Health:
     try:
         client.ping()
         broker = "ok"
-        workers = sorted(k.decode()[len(WORKER_KEY):] for k in client.scan_iter(f"{WORKER_KEY}*", count=100))
+        prefix = worker_key(settings.queue, "")
+        workers = sorted(k.decode()[len(prefix):] for k in client.scan_iter(f"{prefix}*", count=100))
     except redis.RedisError as exc:
         broker = f"down: {type(exc).__name__}"
     finally:

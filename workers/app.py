@@ -49,6 +49,8 @@ def _start_sweeper(**_: object) -> None:
 
     import redis
 
+    from api.health import worker_key
+
     from .execute import worker_name
 
     name = worker_name()
@@ -57,7 +59,7 @@ def _start_sweeper(**_: object) -> None:
         beacon = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
         while True:
             try:
-                beacon.set(f"grainlab:worker:{name}", "alive", ex=int(settings.heartbeat_s * 6))
+                beacon.set(worker_key(settings.queue, name), "alive", ex=int(settings.heartbeat_s * 6))
                 sweep()
             except Exception:  # noqa: BLE001 - a sweep failing must not stop the next one
                 logging.getLogger("grainlab.sweeper").exception("sweep failed")

@@ -58,13 +58,18 @@ def _generated(output: str) -> int:
 
 def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(api):
     t0 = time.monotonic()
-    # Fuzzing every operation (positive and negative data).
-    rc, out = _schemathesis(api, "--phases", "examples,fuzzing", "--max-examples", "150")
+    # This stack has no worker on its queue, so its health answers 503 (documented) by design:
+    health = httpx.get(f"{api.url}/api/health", timeout=10)
+    assert health.status_code == 503 and health.json()["workers"] == [], health.text
+    # Fuzzing every other operation (positive and negative data).
+    rc, out = _schemathesis(api, "--phases", "examples,fuzzing", "--max-examples", "150",
+                            "--exclude-path", "/api/health")
     fuzzed = _generated(out)
     assert rc == 0, out[-6000:]
     # The coverage phase (boundary values of every parameter), except the StudySpec bodies: Schemathesis
     # 4.32's coverage walker crashes inside itself on that schema; fuzzing above covers them.
-    rc, out2 = _schemathesis(api, "--phases", "coverage", "--exclude-path-regex", r"^/api/studies(/preview)?$")
+    rc, out2 = _schemathesis(api, "--phases", "coverage", "--exclude-path-regex",
+                             r"^/api/(studies(/preview)?|health)$")
     covered = _generated(out2)
     assert rc == 0, out2[-6000:]
     log = (api.data_dir / "api.log").read_text()

@@ -367,7 +367,9 @@ def prepare():
 
 
 def load_specimen():
-    O.load(SPECIMEN)
+    note = yc.renewal_warning(yc.load_scene(SPECIMEN))   # O.load, contacts laid out afresh
+    if note:
+        warn(note)
     key = O.tags["grainlab_prep_key"] if "grainlab_prep_key" in O.tags.keys() else None
     if key != PREP_KEY:
         raise RuntimeError(

@@ -168,6 +168,87 @@ def atomic_save_scene(path):
         raise
 
 
+# ------------------------------------------------------------ loading a scene
+
+# What a CohFrictPhys contact carries from step to step (the rest, such as the
+# contact normal and the overlap, YADE recomputes from the positions).
+CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotationLaw",
+                 "maxRollPl", "maxTwistPl", "unp", "cohesionBroken",
+                 "shearForce", "moment_bending", "moment_twist")
+
+
+def _plain(v):
+    return tuple(float(x) for x in v) if isinstance(v, Vector3) else v
+
+
+def load_scene(path):
+    """O.load, then every contact made again, with its state: the same scene, faster.
+
+    A scene read back by O.load steps 1.5-2.3 times slower than the same scene
+    once its contacts are made again (bench_scaling --compare-load; 10,000 grains: 24-30
+    ms per step against 11-13). The slow part is the interaction loop, the time
+    going into reading the contacts from memory, so the contacts as the archive
+    lays them out are the suspect; we did not dig further.
+
+    So: note each contact's state, clear the contacts, and run one step with
+    dt = 0 in which only the force resetter, the collider, the interaction loop
+    and the integrator work. Nothing moves and the time does not advance (the
+    iteration count does, by one); the collider makes the contacts again, and the
+    shear forces and moments a new contact starts without are put back. Every
+    grain's force after the next step agrees with the plain O.load to 1e-5 or
+    better. Returns (contacts kept, contacts lost, contacts new); a contact the
+    file holds while it is opening (negative overlap) is not made again.
+    """
+    O.load(path)
+    if os.environ.get("GRAINLAB_PLAIN_LOAD"):   # bench/bench_scaling.py --compare-load
+        return O.interactions.countReal(), 0, 0
+    saved = {}
+    for I in O.interactions:
+        if I.isReal:
+            ph = I.phys
+            # plain numbers: a Vector3 read from a contact would keep the old
+            # contact's memory alive, and the new contacts slow (measured)
+            saved[(I.id1, I.id2)] = tuple(_plain(getattr(ph, a)) for a in CONTACT_STATE)
+    if not saved:
+        return 0, 0, 0
+    keep = (ForceResetter, InsertionSortCollider, InteractionLoop, NewtonIntegrator)
+    dead = [(e, e.dead) for e in O.engines]
+    for e, _ in dead:
+        e.dead = not isinstance(e, keep)
+    dt = O.dt
+    O.interactions.clear()
+    try:
+        O.dt = 0.0          # the integrator runs (YADE expects it to) but moves nothing
+        O.step()
+    finally:
+        O.dt = dt
+        for e, was in dead:
+            e.dead = was
+    kept = new = 0
+    for I in O.interactions:
+        if not I.isReal:
+            continue
+        state = saved.pop((I.id1, I.id2), None)
+        if state is None:
+            new += 1
+            continue
+        ph = I.phys
+        for a, v in zip(CONTACT_STATE, state):
+            setattr(ph, a, Vector3(*v) if isinstance(v, tuple) else v)
+        kept += 1
+    return kept, len(saved), new
+
+
+def renewal_warning(counts, share=0.01):
+    """A warning when more than `share` of the stored contacts did not come back
+    as they were (load_scene's counts), else None."""
+    kept, lost, new = counts
+    if lost + new <= share * max(kept, 1):
+        return None
+    return ("on loading, %d of %d stored contacts were not made again and %d new ones start "
+            "without shear force or moment" % (lost, kept + lost, new))
+
+
 # ------------------------------------------------------------ contact law
 
 def grain_material(params, friction_deg, alpha_kr=0.0, label=None):

@@ -7,12 +7,19 @@ Impact layers are 2 m deep and square, as wide as the count needs (packed deposi
 impact part measured is its first 0.05 s.
 
 Runs the preparation and a short shear directly (no service) and reads the script's own step
-counts and timings; writes a PNG plot beside the JSON when --out is given.
+counts and timings; writes a PNG plot beside the JSON when --out is given (and the JSON after
+every row, so a run stopped early keeps what it measured).
+
+--compare-load runs each case a second time, side by side, from the same stored specimen read
+with a plain O.load (GRAINLAB_PLAIN_LOAD=1) instead of the scripts' load_scene, which makes the
+contacts again after loading (simulations/scripts/yade_common.py); the rows then hold both costs
+and their ratio. The two runs alternate in order from row to row.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import resource
 import tempfile
@@ -43,19 +50,35 @@ def case_params(kind: str, n: int) -> dict:
             "projectile_radius_m": round(max(0.05, min(0.5, 0.4 * (layer[0] - 0.8))), 3)}
 
 
-def measure(kind: str, n: int, work: Path) -> dict:
-    params = case_params(kind, n)
-    prep = run_direct(kind, params, work, mode="prepare")
-    run = run_direct(kind, params, work, specimen=prep["specimen"])
+def timed_run(kind: str, params: dict, work: Path, specimen: Path, env: dict | None = None) -> dict:
+    run = run_direct(kind, params, work, specimen=specimen, env=env)
     attrs = run["meta"].get("attrs", {})
-    n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
     steps = attrs.get("shear_iterations") or attrs.get("impact_iterations") or attrs.get("iterations") or 0
     wall = (attrs.get("shear_wall_time_s") or attrs.get("impact_wall_time_s") or attrs.get("wall_time_s")
             or run["wall_s"])
-    return {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
-            "steps": steps, "s_per_1000_steps": round(1000 * wall / steps, 4) if steps else None,
-            "particle_steps_per_s": attrs.get("particle_steps_per_s"),
-            "child_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)}
+    return {"attrs": attrs, "wall_s": run["wall_s"], "steps": steps,
+            "s_per_1000_steps": round(1000 * wall / steps, 4) if steps else None}
+
+
+def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: int = 0) -> dict:
+    params = case_params(kind, n)
+    prep = run_direct(kind, params, work, mode="prepare")
+    plain_first = compare_load and index % 2 == 1
+    plain = timed_run(kind, params, work, prep["specimen"], {"GRAINLAB_PLAIN_LOAD": "1"}) if plain_first else None
+    run = timed_run(kind, params, work, prep["specimen"])
+    if compare_load and not plain_first:
+        plain = timed_run(kind, params, work, prep["specimen"], {"GRAINLAB_PLAIN_LOAD": "1"})
+    attrs = run["attrs"]
+    n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
+    row = {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
+           "steps": run["steps"], "s_per_1000_steps": run["s_per_1000_steps"],
+           "particle_steps_per_s": attrs.get("particle_steps_per_s"),
+           "child_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)}
+    if plain is not None:
+        row["s_per_1000_steps_plain_load"] = plain["s_per_1000_steps"]
+        if run["s_per_1000_steps"] and plain["s_per_1000_steps"]:
+            row["plain_load_over_load_scene"] = round(plain["s_per_1000_steps"] / run["s_per_1000_steps"], 3)
+    return row
 
 
 def plot(rows: list[dict], path: Path, kind: str) -> None:
@@ -67,6 +90,8 @@ def plot(rows: list[dict], path: Path, kind: str) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     n = [r["particles"] for r in rows]
     a.loglog(n, [r["s_per_1000_steps"] for r in rows], "o-", label="measured")
+    if all(r.get("s_per_1000_steps_plain_load") for r in rows):
+        a.loglog(n, [r["s_per_1000_steps_plain_load"] for r in rows], "s:", label="plain O.load")
     a.loglog(n, [rows[0]["s_per_1000_steps"] * x / n[0] for x in n], "k--", label="linear")
     a.set(xlabel="particles", ylabel="s per 1000 steps", title=f"{kind}: cost per step")
     b.plot(n, [r["child_peak_rss_mb"] for r in rows], "o-")
@@ -83,12 +108,18 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--kind", default="triaxial")
     ap.add_argument("--counts", type=int, nargs="+", default=[500, 1000, 2000, 5000, 10000, 20000])
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--compare-load", action="store_true",
+                    help="also run each case from a plain O.load of its specimen (see above)")
     args = ap.parse_args(argv)
+    result = {"kind": args.kind, "rows": []}
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [measure(args.kind, n, Path(tmp)) for n in sorted(args.counts)]
-    result = {"kind": args.kind, "rows": rows}
+        for i, n in enumerate(sorted(args.counts)):
+            result["rows"].append(measure(args.kind, n, Path(tmp), args.compare_load, i))
+            if args.out:
+                args.out.parent.mkdir(parents=True, exist_ok=True)
+                args.out.write_text(json.dumps(result, indent=2))
     if args.out:
-        plot(rows, args.out.with_suffix(".png"), args.kind)
+        plot(result["rows"], args.out.with_suffix(".png"), args.kind)
     record(result, args.out)
     return result
 

@@ -19,7 +19,8 @@ def start_stack(workdir: Path, **env: str) -> Stack:
 
 
 def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads: int = 1,
-               specimen: Path | None = None, mode: str = "run") -> dict[str, Any]:
+               specimen: Path | None = None, mode: str = "run",
+               env: dict[str, str] | None = None) -> dict[str, Any]:
     """Run a case's YADE script directly (no service), as a user would by hand. Returns timings."""
     kind = get_kind(kind_name)
     model = kind.validate(params)
@@ -27,7 +28,7 @@ def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads
     spec_path = specimen or out / "specimen.yade.gz"
     job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out)
     t0 = time.perf_counter()
-    proc = subprocess.run(command(kind=kind, job_path=job, threads=threads), env=child_env(threads),
+    proc = subprocess.run(command(kind=kind, job_path=job, threads=threads), env={**child_env(threads), **(env or {})},
                           capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:

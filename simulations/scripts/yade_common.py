@@ -194,10 +194,12 @@ def load_scene(path):
     dt = 0 in which only the force resetter, the collider, the interaction loop
     and the integrator work. Nothing moves and the time does not advance (the
     iteration count does, by one); the collider makes the contacts again, and the
-    shear forces and moments a new contact starts without are put back. Every
-    grain's force after the next step agrees with the plain O.load to 1e-5 or
-    better. Returns (contacts kept, contacts lost, contacts new); a contact the
-    file holds while it is opening (negative overlap) is not made again.
+    shear forces and moments a new contact starts without are put back (with
+    their sign changed where the collider pairs the two bodies the other way
+    round). The next step's forces agree with a plain O.load to round-off
+    (tests/simulations/test_load_scene.py). Returns (contacts kept, contacts
+    lost, contacts new); a contact the file holds while it is opening (overlap
+    no longer positive) is not made again.
     """
     O.load(path)
     if os.environ.get("GRAINLAB_PLAIN_LOAD"):   # bench/bench_scaling.py --compare-load
@@ -228,13 +230,16 @@ def load_scene(path):
     for I in O.interactions:
         if not I.isReal:
             continue
+        sign = 1.0
         state = saved.pop((I.id1, I.id2), None)
+        if state is None:   # made with the bodies the other way round: vectors change sign
+            sign, state = -1.0, saved.pop((I.id2, I.id1), None)
         if state is None:
             new += 1
             continue
         ph = I.phys
         for a, v in zip(CONTACT_STATE, state):
-            setattr(ph, a, Vector3(*v) if isinstance(v, tuple) else v)
+            setattr(ph, a, Vector3(*(sign * x for x in v)) if isinstance(v, tuple) else v)
         kept += 1
     return kept, len(saved), new
 

@@ -6,10 +6,11 @@ Each run is the real script in a real ``yade`` child::
 
 One layer (LAYER_M, about 2,500 particles of the paper's size, instead of the
 paper's 20 × 20 × 3.89 m and 200,000) is made once ('packed', the default) by a
-module fixture and shared by the three impact cases, as the service shares it. The layer is
+module fixture and shared by the three impact cases, as the service shares it (the
+rolling-resistance claims also use two more layers, OTHER_SEEDS). The layer is
 shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
-as the paper's energy terms suggest. Runtime about 3 minutes on one core
+as the paper's energy terms suggest. Runtime about 5-6 minutes on one core
 (each layer about 40 s, each 0.5 s impact 15-30 s).
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
@@ -91,6 +92,26 @@ def runs(work, layer):
     return {name: run_job(work / name, p, "run", layer["path"]) for name, p in cases.items()}
 
 
+# The rolling-resistance claims are checked on OTHER_SEEDS' layers too: on a layer this small
+# the projectile's course depends on the grains it meets. Of the layers tried, seed 2's
+# projectile without rolling resistance rebounded a little and went no deeper than with it
+# (0.229 against 0.223 m), while seeds 1 and 3 gave 2.1x and 1.9x.
+OTHER_SEEDS = (2, 3)
+
+
+@pytest.fixture(scope="module")
+def pairs(work, runs):
+    """(with rolling, without) impact pairs at 20 m/s, one per layer."""
+    out = [(runs["v20_b02"], runs["v20_b0"])]
+    for seed in OTHER_SEEDS:
+        d = work / ("seed%d" % seed)
+        path = d / "layer.yade.gz"
+        run_job(d / "prepare", params(seed=seed), "prepare", path)
+        out.append((run_job(d / "b02", params(seed=seed), "run", path),
+                    run_job(d / "b0", params(seed=seed, beta_r=0.0), "run", path)))
+    return out
+
+
 def test_layer_has_the_papers_density_and_is_at_rest(layer):
     """The default 'packed' layer (a periodic random dense packing tiled over
     the layer, settled under g): the paper's 1605 kg/m³ is porosity 0.383 at
@@ -147,28 +168,38 @@ def test_max_projectile_force_grows_with_velocity(runs):
     assert 0.36e6 < f10 < 1.5e6 and 0.9e6 < f20 < 3.6e6
 
 
-def test_rolling_resistance_reduces_penetration(runs):
-    with_r, without = runs["v20_b02"], runs["v20_b0"]
-    aw, a0 = with_r["attrs"], without["attrs"]
+def test_rolling_resistance_reduces_penetration(pairs):
     # paper (Fig 5b, c): with rolling resistance the projectile rebounds (first impact
-    # 0.28 m); without it it keeps going down (0.77 m at rest). On the packed layer at
-    # the paper's density, measured 0.24 m then a rebound vs 0.51 m and no rebound.
+    # 0.28 m); without it it keeps going down (0.77 m at rest). Measured on three packed
+    # test layers (seeds 1-3): 0.24 / 0.22 / 0.22 m then a rebound, against 0.51 / 0.23 /
+    # 0.41 m without rolling, with no rebound on two of them.
     def rebound(out):
         z = out["arrays"]["projectile_penetration"]
         return -float(np.min(z[int(np.argmax(z)):]))
-    z0 = without["arrays"]["projectile_penetration"]
-    # without rolling: no rebound, Z at the end within 10 % of its maximum
-    assert a0["final_penetration"] > 0.9 * float(np.max(z0)), (a0["final_penetration"], np.max(z0))
-    # with rolling: it leaves the layer again (climbs above its first maximum by > 0.1 m)
-    assert rebound(with_r) + aw["max_penetration"] > 0.1, rebound(with_r)
-    # deeper without rolling: paper 0.77 vs 0.33 m (2.3x); require 1.5x on the maximum
-    assert a0["max_penetration"] > 1.5 * aw["max_penetration"], (a0["max_penetration"], aw["max_penetration"])
-    assert a0["final_penetration"] > aw["final_penetration"] + 0.1
-    # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %);
-    # measured 3 % smaller at this scale: require "not larger" within 2 %
-    assert a0["max_projectile_force"] < 1.02 * aw["max_projectile_force"]
-    # ΔF_bot too (paper: 5537 vs 5736 kN, 3.5 %; measured 1.4 % smaller): the same bound
-    assert a0["max_bottom_force_increase"] < 1.02 * aw["max_bottom_force_increase"]
+
+    def sinks(out):   # no rebound: Z at the end within 10 % of its maximum
+        return out["attrs"]["final_penetration"] > 0.9 * float(np.max(out["arrays"]["projectile_penetration"]))
+
+    mean = lambda xs: float(np.mean(xs))  # noqa: E731
+    aw = [w["attrs"] for w, _ in pairs]
+    a0 = [o["attrs"] for _, o in pairs]
+    # with rolling, on every layer: it leaves the layer again (climbs above its first
+    # maximum by > 0.1 m)
+    for w, _ in pairs:
+        assert rebound(w) + w["attrs"]["max_penetration"] > 0.1, rebound(w)
+    # without rolling: no rebound on most layers
+    assert sum(sinks(o) for _, o in pairs) >= 2, [a["final_penetration"] for a in a0]
+    # deeper without rolling: paper 0.77 vs 0.33 m (2.3x); never shallower by more than 5 %
+    # on any one layer, and 1.4x on the mean (measured 1.69x)
+    for w, o in zip(aw, a0):
+        assert o["max_penetration"] > 0.95 * w["max_penetration"], (o["max_penetration"], w["max_penetration"])
+    assert mean([a["max_penetration"] for a in a0]) > 1.4 * mean([a["max_penetration"] for a in aw])
+    assert mean([a["final_penetration"] for a in a0]) > mean([a["final_penetration"] for a in aw]) + 0.1
+    # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %), and ΔF_bot too
+    # (paper: 5537 vs 5736 kN, 3.5 %): on the mean of the layers, "not larger" within 2 %
+    # (one layer alone gave +1.3 % for ΔF_bot)
+    for key in ("max_projectile_force", "max_bottom_force_increase"):
+        assert mean([a[key] for a in a0]) < 1.02 * mean([a[key] for a in aw]), key
 
 
 def test_bottom_force_exceeds_and_lags_projectile_force(runs):

@@ -10,10 +10,11 @@ Runs the preparation and a short shear directly (no service) and reads the scrip
 counts and timings; writes a PNG plot beside the JSON when --out is given (and the JSON after
 every row, so a run stopped early keeps what it measured).
 
---compare-load runs each case a second time, side by side, from the same stored specimen read
-with a plain O.load (GRAINLAB_PLAIN_LOAD=1) instead of the scripts' load_scene, which makes the
-contacts again after loading (simulations/scripts/yade_common.py); the rows then hold both costs
-and their ratio. The two runs alternate in order from row to row.
+--compare-load also prepares each specimen and runs each case a second time, side by side,
+without contact renewal (GRAINLAB_PLAIN_LOAD=1): the specimen read with a plain O.load instead
+of the scripts' load_scene, the preparation without run_renewing's renewal every 2000 steps
+(simulations/scripts/yade_common.py); both runs start from the same specimen. The rows then
+hold both costs and their ratios; the two sides alternate in order from row to row.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from simulations.impact import estimated_particles
 from .common import record, run_direct
 
 
+PLAIN = {"GRAINLAB_PLAIN_LOAD": "1"}   # the scripts without contact renewal
 IMPACT_DEPTH_M = 2.0      # impact layers: this deep, square, as wide as n particles need
 IMPACT_DURATION_S = 0.05  # simulated impact time measured (the first, busiest part)
 
@@ -62,18 +64,25 @@ def timed_run(kind: str, params: dict, work: Path, specimen: Path, env: dict | N
 
 def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: int = 0) -> dict:
     params = case_params(kind, n)
-    prep = run_direct(kind, params, work, mode="prepare")
     plain_first = compare_load and index % 2 == 1
-    plain = timed_run(kind, params, work, prep["specimen"], {"GRAINLAB_PLAIN_LOAD": "1"}) if plain_first else None
+    prep_plain = (run_direct(kind, params, work, mode="prepare", env=PLAIN)
+                  if compare_load and plain_first else None)
+    prep = run_direct(kind, params, work, mode="prepare")
+    if compare_load and not plain_first:
+        prep_plain = run_direct(kind, params, work, mode="prepare", env=PLAIN)
+    plain = timed_run(kind, params, work, prep["specimen"], PLAIN) if plain_first else None
     run = timed_run(kind, params, work, prep["specimen"])
     if compare_load and not plain_first:
-        plain = timed_run(kind, params, work, prep["specimen"], {"GRAINLAB_PLAIN_LOAD": "1"})
+        plain = timed_run(kind, params, work, prep["specimen"], PLAIN)
     attrs = run["attrs"]
     n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
     row = {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
            "steps": run["steps"], "s_per_1000_steps": run["s_per_1000_steps"],
            "particle_steps_per_s": attrs.get("particle_steps_per_s"),
            "child_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)}
+    if prep_plain is not None:
+        row["prepare_wall_s_plain_load"] = round(prep_plain["wall_s"], 2)
+        row["prepare_plain_over_renewing"] = round(prep_plain["wall_s"] / prep["wall_s"], 3)
     if plain is not None:
         row["s_per_1000_steps_plain_load"] = plain["s_per_1000_steps"]
         if run["s_per_1000_steps"] and plain["s_per_1000_steps"]:

@@ -462,8 +462,7 @@ def prepare():
     build_scene()
     S.layer_mass = sum(O.bodies[i].state.mass for i in S.sphere_ids)
     S.trimmed = 0
-    O.run()
-    O.wait()
+    yc.run_renewing(lambda: S.stage == "deposited" or bool(S.diverged) or bool(S.error))
     check_error()
     if S.diverged:
         die_diverged()

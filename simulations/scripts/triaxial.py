@@ -319,8 +319,7 @@ def start_wall_control():
 
 def prepare():
     build_scene()
-    O.run()
-    O.wait()
+    yc.run_renewing(lambda: S.stage == "prepared" or bool(S.diverged) or bool(S.error))
     if S.diverged:
         die_diverged()
     triax = find_engine(TriaxialStressController)

@@ -177,6 +177,11 @@ CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotat
                  "shearForce", "moment_bending", "moment_twist")
 
 
+# bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark
+NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
+RENEW_EVERY = 2000   # iterations between two renewals in run_renewing (about 0.5 % of the time)
+
+
 def _plain(v):
     return tuple(float(x) for x in v) if isinstance(v, Vector3) else v
 
@@ -202,8 +207,36 @@ def load_scene(path):
     no longer positive) is not made again.
     """
     O.load(path)
-    if os.environ.get("GRAINLAB_PLAIN_LOAD"):   # bench/bench_scaling.py --compare-load
+    if NO_RENEWAL:
         return O.interactions.countReal(), 0, 0
+    return renew_contacts()
+
+
+def run_renewing(finished, every=None):
+    """O.run until finished() says the script paused the scene for good (its stage
+    is done, or it failed), making the contacts again every `every` iterations.
+
+    A scene whose contacts have come and gone for thousands of steps (a cloud
+    compacted, a layer settling) slows down like one read back from a file
+    (load_scene): the same renewal brings it back. Not for a phase that keys
+    anything on the contacts' identity (the impact's contact ledger)."""
+    every = every or RENEW_EVERY
+    while True:
+        if NO_RENEWAL:
+            O.run()
+            O.wait()
+        else:
+            O.run(every, True)   # returns early when the script pauses the scene
+        if finished() or NO_RENEWAL:
+            # a run the script paused before its `every` steps keeps its stop
+            # iteration, which would end the script's next O.run() there
+            O.stopAtIter = 0
+            return
+        renew_contacts()
+
+
+def renew_contacts():
+    """The scene's contacts made again in one zero-time step, with their state (load_scene)."""
     saved = {}
     for I in O.interactions:
         if I.isReal:

@@ -42,3 +42,4 @@ def test_deposition_and_impact_scaling_run(tmp_path):
     rows = bench_scaling.main(["--kind", "impact", "--counts", "300", "--compare-load"])["rows"]
     assert rows[0]["steps"] > 0 and rows[0]["s_per_1000_steps"] > 0
     assert rows[0]["s_per_1000_steps_plain_load"] > 0 and rows[0]["plain_load_over_load_scene"] > 0
+    assert rows[0]["prepare_wall_s_plain_load"] > 0

@@ -218,8 +218,12 @@ def run_renewing(finished, every=None):
 
     A scene whose contacts have come and gone for thousands of steps (a cloud
     compacted, a layer settling) slows down like one read back from a file
-    (load_scene): the same renewal brings it back. Not for a phase that keys
-    anything on the contacts' identity (the impact's contact ledger)."""
+    (load_scene): the same renewal brings it back. For preparations only: in a
+    scene that moves, a renewed contact's shear force keeps the plane of the step
+    before (the new contact has no earlier normal to rotate it from), a small
+    kick that a preparation, which ends at rest, may take and the physics under
+    study should not. Nor for a phase that keys anything on the contacts'
+    identity (the impact's contact ledger)."""
     every = every or RENEW_EVERY
     while True:
         if NO_RENEWAL:

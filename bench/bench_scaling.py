@@ -62,18 +62,31 @@ def timed_run(kind: str, params: dict, work: Path, specimen: Path, env: dict | N
             "s_per_1000_steps": round(1000 * wall / steps, 4) if steps else None}
 
 
+def side_by_side(plain_first: bool, renewing, plain) -> tuple:
+    """(renewing(), plain()), called in the order plain_first says."""
+    if plain_first:
+        p = plain()
+        return renewing(), p
+    r = renewing()
+    return r, plain()
+
+
 def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: int = 0) -> dict:
     params = case_params(kind, n)
-    plain_first = compare_load and index % 2 == 1
-    prep_plain = (run_direct(kind, params, work, mode="prepare", env=PLAIN)
-                  if compare_load and plain_first else None)
-    prep = run_direct(kind, params, work, mode="prepare")
-    if compare_load and not plain_first:
-        prep_plain = run_direct(kind, params, work, mode="prepare", env=PLAIN)
-    plain = timed_run(kind, params, work, prep["specimen"], PLAIN) if plain_first else None
-    run = timed_run(kind, params, work, prep["specimen"])
-    if compare_load and not plain_first:
-        plain = timed_run(kind, params, work, prep["specimen"], PLAIN)
+
+    def prepare(env=None):
+        return run_direct(kind, params, work, mode="prepare", env=env)
+
+    def case(env=None):   # both sides run from the renewing side's specimen
+        return timed_run(kind, params, work, prep["specimen"], env)
+
+    if not compare_load:
+        prep, prep_plain = prepare(), None
+        run, plain = case(), None
+    else:
+        plain_first = index % 2 == 1
+        prep, prep_plain = side_by_side(plain_first, prepare, lambda: prepare(PLAIN))
+        run, plain = side_by_side(plain_first, case, lambda: case(PLAIN))
     attrs = run["attrs"]
     n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
     row = {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
@@ -118,7 +131,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--counts", type=int, nargs="+", default=[500, 1000, 2000, 5000, 10000, 20000])
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--compare-load", action="store_true",
-                    help="also run each case from a plain O.load of its specimen (see above)")
+                    help="also prepare and run each case without contact renewal (see above)")
     args = ap.parse_args(argv)
     result = {"kind": args.kind, "rows": []}
     with tempfile.TemporaryDirectory() as tmp:

@@ -179,7 +179,8 @@ CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotat
 
 # bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark
 NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
-RENEW_EVERY = 2000   # iterations between two renewals in run_renewing (about 0.5 % of the time)
+RENEW_EVERY = 2000   # iterations between two renewals in run_renewing (a renewal costs a few
+                     # Python microseconds per contact: estimated at 1-2 % of 2000 steps)
 
 
 def _plain(v):
@@ -212,7 +213,7 @@ def load_scene(path):
     return renew_contacts()
 
 
-def run_renewing(finished, every=None):
+def run_renewing(finished, every=RENEW_EVERY):
     """O.run until finished() says the script paused the scene for good (its stage
     is done, or it failed), making the contacts again every `every` iterations.
 
@@ -224,14 +225,13 @@ def run_renewing(finished, every=None):
     kick that a preparation, which ends at rest, may take and the physics under
     study should not. Nor for a phase that keys anything on the contacts'
     identity (the impact's contact ledger)."""
-    every = every or RENEW_EVERY
+    if NO_RENEWAL:
+        O.run()
+        O.wait()
+        return
     while True:
-        if NO_RENEWAL:
-            O.run()
-            O.wait()
-        else:
-            O.run(every, True)   # returns early when the script pauses the scene
-        if finished() or NO_RENEWAL:
+        O.run(every, True)   # returns early when the script pauses the scene
+        if finished():
             # a run the script paused before its `every` steps keeps its stop
             # iteration, which would end the script's next O.run() there
             O.stopAtIter = 0

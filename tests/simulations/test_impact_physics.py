@@ -180,7 +180,9 @@ def test_rolling_resistance_reduces_penetration(pairs):
     def sinks(out):   # no rebound: Z at the end within 10 % of its maximum
         return out["attrs"]["final_penetration"] > 0.9 * float(np.max(out["arrays"]["projectile_penetration"]))
 
-    mean = lambda xs: float(np.mean(xs))  # noqa: E731
+    def mean(attrs, key):
+        return float(np.mean([a[key] for a in attrs]))
+
     aw = [w["attrs"] for w, _ in pairs]
     a0 = [o["attrs"] for _, o in pairs]
     # with rolling, on every layer: it leaves the layer again (climbs above its first
@@ -193,13 +195,13 @@ def test_rolling_resistance_reduces_penetration(pairs):
     # on any one layer, and 1.4x on the mean (measured 1.69x)
     for w, o in zip(aw, a0):
         assert o["max_penetration"] > 0.95 * w["max_penetration"], (o["max_penetration"], w["max_penetration"])
-    assert mean([a["max_penetration"] for a in a0]) > 1.4 * mean([a["max_penetration"] for a in aw])
-    assert mean([a["final_penetration"] for a in a0]) > mean([a["final_penetration"] for a in aw]) + 0.1
+    assert mean(a0, "max_penetration") > 1.4 * mean(aw, "max_penetration")
+    assert mean(a0, "final_penetration") > mean(aw, "final_penetration") + 0.1
     # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %), and ΔF_bot too
     # (paper: 5537 vs 5736 kN, 3.5 %): on the mean of the layers, "not larger" within 2 %
     # (one layer alone gave +1.3 % for ΔF_bot)
     for key in ("max_projectile_force", "max_bottom_force_increase"):
-        assert mean([a[key] for a in a0]) < 1.02 * mean([a[key] for a in aw]), key
+        assert mean(a0, key) < 1.02 * mean(aw, key), key
 
 
 def test_bottom_force_exceeds_and_lags_projectile_force(runs):

@@ -8,9 +8,9 @@ import json
 import os
 import sys
 
+# this file is tests/simulations/yade/: the scripts are in simulations/scripts/
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "..", "..", "..",
                                 "simulations", "scripts"))
-sys.path.insert(0, os.path.join(os.getcwd(), "simulations", "scripts"))
 import yade_common as yc  # noqa: E402
 from yade import pack  # noqa: E402
 
@@ -57,5 +57,6 @@ def worst(k):
     return max((x[k] - y[k]).norm() for x, y in zip(a, b)) / scale
 
 
-json.dump({"real": real, "with_moment": moments, "counts": list(counts), "time_shift": t1 - t0,
-           "force": worst(0), "torque": worst(1), "velocity": worst(2)}, open(out, "w"))
+with open(out, "w") as f:
+    json.dump({"real": real, "with_moment": moments, "counts": list(counts), "time_shift": t1 - t0,
+               "force": worst(0), "torque": worst(1), "velocity": worst(2)}, f)

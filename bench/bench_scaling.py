@@ -15,6 +15,8 @@ without contact renewal (GRAINLAB_PLAIN_LOAD=1): the specimen read with a plain 
 of the scripts' load_scene, the preparation without run_renewing's renewal every 2000 steps
 (simulations/scripts/yade_common.py); both runs start from the same specimen. The rows then
 hold both costs and their ratios; the two sides alternate in order from row to row.
+--compare-runs does the same for the runs only: one (renewing) preparation per count, for the
+large counts whose preparation without renewal takes an hour.
 """
 
 from __future__ import annotations
@@ -71,7 +73,8 @@ def side_by_side(plain_first: bool, renewing, plain) -> tuple:
     return r, plain()
 
 
-def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: int = 0) -> dict:
+def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: int = 0,
+            compare_runs: bool = False) -> dict:
     params = case_params(kind, n)
 
     def prepare(env=None):
@@ -80,13 +83,15 @@ def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: in
     def case(env=None):   # both sides run from the renewing side's specimen
         return timed_run(kind, params, work, prep["specimen"], env)
 
-    if not compare_load:
-        prep, prep_plain = prepare(), None
-        run, plain = case(), None
-    else:
-        plain_first = index % 2 == 1
+    plain_first = index % 2 == 1
+    if compare_load:
         prep, prep_plain = side_by_side(plain_first, prepare, lambda: prepare(PLAIN))
+    else:
+        prep, prep_plain = prepare(), None
+    if compare_load or compare_runs:
         run, plain = side_by_side(plain_first, case, lambda: case(PLAIN))
+    else:
+        run, plain = case(), None
     attrs = run["attrs"]
     n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
     row = {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
@@ -132,11 +137,14 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--compare-load", action="store_true",
                     help="also prepare and run each case without contact renewal (see above)")
+    ap.add_argument("--compare-runs", action="store_true",
+                    help="also run each case without contact renewal, from the one preparation")
     args = ap.parse_args(argv)
     result = {"kind": args.kind, "rows": []}
     with tempfile.TemporaryDirectory() as tmp:
         for i, n in enumerate(sorted(args.counts)):
-            result["rows"].append(measure(args.kind, n, Path(tmp), args.compare_load, i))
+            result["rows"].append(measure(args.kind, n, Path(tmp), args.compare_load, i,
+                                          args.compare_runs))
             if args.out:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(result, indent=2))

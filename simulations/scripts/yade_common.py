@@ -179,8 +179,9 @@ CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotat
 
 # bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark
 NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
-RENEW_EVERY = 2000   # iterations between two renewals in run_renewing (a renewal costs a few
-                     # Python microseconds per contact: estimated at 1-2 % of 2000 steps)
+# iterations between two renewals in run_renewing (a renewal costs a few Python
+# microseconds per contact: estimated at 1-2 % of 2000 steps); 0: never (after load_scene)
+RENEW_EVERY = int(os.environ.get("GRAINLAB_RENEW_EVERY", "2000"))
 
 
 def _plain(v):
@@ -219,13 +220,12 @@ def run_renewing(finished, every=RENEW_EVERY):
 
     A scene whose contacts have come and gone for thousands of steps (a cloud
     compacted, a layer settling) slows down like one read back from a file
-    (load_scene): the same renewal brings it back. For preparations only: in a
-    scene that moves, a renewed contact's shear force keeps the plane of the step
-    before (the new contact has no earlier normal to rotate it from), a small
-    kick that a preparation, which ends at rest, may take and the physics under
-    study should not. Nor for a phase that keys anything on the contacts'
-    identity (the impact's contact ledger)."""
-    if NO_RENEWAL:
+    (load_scene): the same renewal brings it back. Each renewal is exact to
+    round-off, in a moving scene as in one at rest (test_load_scene.py), but it
+    takes one zero-time iteration, so an engine that keys anything on the
+    contacts' identity (the impact's contact ledger) or on iteration numbers must
+    not run across it."""
+    if NO_RENEWAL or every <= 0:
         O.run()
         O.wait()
         return
@@ -247,7 +247,8 @@ def renew_contacts():
             ph = I.phys
             # plain numbers: a Vector3 read from a contact would keep the old
             # contact's memory alive, and the new contacts slow (measured)
-            saved[(I.id1, I.id2)] = tuple(_plain(getattr(ph, a)) for a in CONTACT_STATE)
+            saved[(I.id1, I.id2)] = (tuple(_plain(getattr(ph, a)) for a in CONTACT_STATE),
+                                     _plain(I.geom.normal))
     if not saved:
         return 0, 0, 0
     keep = (ForceResetter, InsertionSortCollider, InteractionLoop, NewtonIntegrator)
@@ -274,9 +275,14 @@ def renew_contacts():
         if state is None:
             new += 1
             continue
+        values, normal = state
         ph = I.phys
-        for a, v in zip(CONTACT_STATE, state):
+        for a, v in zip(CONTACT_STATE, values):
             setattr(ph, a, Vector3(*(sign * x for x in v)) if isinstance(v, tuple) else v)
+        # the normal of the step the state belongs to: the next step turns the
+        # shear force and the moments from it onto its own plane, as it would
+        # have without the renewal (a new contact has only its current normal)
+        I.geom.normal = Vector3(*(sign * x for x in normal))
         kept += 1
     return kept, len(saved), new
 

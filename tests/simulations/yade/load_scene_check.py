@@ -1,8 +1,9 @@
 """yade -n -x load_scene_check.py scene.yade.gz result.json
 
-Builds a small settled heap of rolling-resistant grains (the scripts' own
-material and contact law), saves it, and compares one step after a plain O.load
-with one step after yade_common.load_scene. Writes the differences as JSON.
+Builds a small heap of rolling-resistant grains (the scripts' own material and
+contact law), saves it while grains still tumble onto it and again once settled,
+and compares, for both, one step after a plain O.load with one step after
+yade_common.load_scene. Writes the differences as JSON.
 """
 import json
 import os
@@ -15,6 +16,7 @@ import yade_common as yc  # noqa: E402
 from yade import pack  # noqa: E402
 
 scene, out = sys.argv[1], sys.argv[2]
+moving = scene.replace(".yade", "-moving.yade")
 mat = CohFrictMat(young=1e8, poisson=0.3, frictionAngle=0.5, density=2600, alphaKr=0.5, alphaKtw=0,
                   momentRotationLaw=True, etaRoll=-1, etaTwist=-1, isCohesive=False)
 O.materials.append(mat)
@@ -32,31 +34,41 @@ O.engines = [
     NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81)),
 ]
 O.dt = 0.5 * utils.PWaveTimeStep()
-O.run(30000, True)
-O.save(scene)
 
 
 def snapshot():
     return [(O.forces.f(b.id), O.forces.t(b.id), b.state.vel) for b in O.bodies]
 
 
-O.load(scene)
-real = O.interactions.countReal()
-moments = sum(1 for i in O.interactions if i.isReal and i.phys.moment_bending.norm() > 0)
-t0 = O.time
-O.step()
-a = snapshot()
-counts = yc.load_scene(scene)
-t1 = O.time
-O.step()
-b = snapshot()
-
-
-def worst(k):
+def worst(a, b, k):
     scale = max(x[k].norm() for x in a) or 1.0
     return max((x[k] - y[k]).norm() for x, y in zip(a, b)) / scale
 
 
+def compare(path):
+    """One step after a plain O.load against one after load_scene."""
+    O.load(path)
+    real = O.interactions.countReal()
+    moments = sum(1 for i in O.interactions if i.isReal and i.phys.moment_bending.norm() > 0)
+    speed = max(b.state.vel.norm() for b in O.bodies)
+    t0 = O.time
+    O.step()
+    a = snapshot()
+    counts = yc.load_scene(path)
+    t1 = O.time
+    O.step()
+    b = snapshot()
+    return {"real": real, "with_moment": moments, "counts": list(counts), "time_shift": t1 - t0,
+            "max_speed": speed, "force": worst(a, b, 0), "torque": worst(a, b, 1),
+            "velocity": worst(a, b, 2)}
+
+
+# the heap while its grains still tumble onto it, then settled
+O.run(9000, True)
+O.save(moving)
+O.run(21000, True)
+O.save(scene)
+result = compare(scene)
+result["moving"] = compare(moving)
 with open(out, "w") as f:
-    json.dump({"real": real, "with_moment": moments, "counts": list(counts), "time_shift": t1 - t0,
-               "force": worst(0), "torque": worst(1), "velocity": worst(2)}, f)
+    json.dump(result, f)

@@ -20,6 +20,9 @@ MAX_PARTICLES = 400_000
 DEPOSIT_POROSITY = 0.37
 
 Length = Annotated[float, Field(gt=0.05, le=200.0)]
+# deposition_damping when not given, by deposition_method (bench/README.md, "Depositing the
+# impact layer")
+DEPOSITION_DAMPING = {"packed": 0.1, "accelerated": 0.7, "plain": 0.7}
 
 
 def estimated_particles(layer_size_m: list[float], mean_radius_m: float, radius_spread: float) -> int:
@@ -67,15 +70,21 @@ class ImpactParams(MaterialParams):
                     "frictionless cloud falling under 10 g, trimmed, settled under g (denser: "
                     "about 1640 kg/m³). 'plain': a loose frictionless cloud falling under g "
                     "(the reference, slowest).")
-    deposition_damping: float = Field(0.7, ge=0.0, le=0.95,
-                                      description="Local damping during the deposition only.",
-                                      json_schema_extra=unit("1"))
+    deposition_damping: float = Field(
+        DEPOSITION_DAMPING["packed"], ge=0.0, le=0.95,
+        description="Local damping during the deposition only. When not given: 0.1 for 'packed' "
+                    "(the tiled packing flows into its gaps 2.4x sooner than at 0.7, to the same "
+                    "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
+                    "0.1 leaves bouncing longer and packs denser).",
+        json_schema_extra=unit("1"))
     record_interval_s: float = Field(5e-4, ge=1e-5, le=5e-4,
                                      description="Largest time between two records.",
                                      json_schema_extra=unit("s", "Δt_rec"))
 
     @model_validator(mode="after")
     def _fits(self) -> "ImpactParams":
+        if "deposition_damping" not in self.model_fields_set:
+            self.deposition_damping = DEPOSITION_DAMPING[self.deposition_method]
         lx, ly, h = self.layer_size_m
         d = 2.0 * self.mean_radius_m
         if h < 4.0 * d:

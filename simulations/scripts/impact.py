@@ -367,7 +367,7 @@ def prep_tick():
         return
     since = O.time - S.stage_t0
     rest, unb, v_rms = at_rest(S.stage)
-    if TRACE and O.iter % 1000 == 0:
+    if TRACE and O.iter % 1000 < 100:   # renewals shift the ticks off round numbers
         sys.stderr.write("trace %s it=%d t=%.3f unb=%.4f vrms=%.4g zmax=%.3f dt=%.3g\n"
                          % (S.stage, O.iter, O.time, unb, v_rms, zmax, O.dt))
     # fraction: the top of the cloud coming down to H, then the rest criterion

@@ -540,8 +540,8 @@ def main():
         return 0
 
     start_shear()
-    O.run()
-    O.wait()
+    # the contacts made again every RENEW_EVERY steps, exactly (yade_common.run_renewing)
+    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error))
     check_error()
     if S.diverged:
         die_diverged()

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_overhead, bench_scaling, bench_sharing,
-                   bench_threads)
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_overhead, bench_renewal, bench_scaling,
+                   bench_sharing, bench_threads)
 
 pytestmark = pytest.mark.slow
 
@@ -43,3 +43,13 @@ def test_deposition_and_impact_scaling_run(tmp_path):
     assert rows[0]["steps"] > 0 and rows[0]["s_per_1000_steps"] > 0
     assert rows[0]["s_per_1000_steps_plain_load"] > 0 and rows[0]["plain_load_over_load_scene"] > 0
     assert rows[0]["prepare_wall_s_plain_load"] > 0
+
+
+def test_renewal_bench_runs():
+    # 300 grains to 3 %: about 2,400 steps, so the renewing side renews once (at 2000)
+    pair = bench_renewal.main(["--particles", "300", "--strain", "0.03", "--pairs", "1"])["pairs"][0]
+    assert pair["renewing"]["steps"] > 2000 and pair["once_over_renewing"] > 0
+    # the renewal is exact to round-off (test_load_scene.py): 400 steps after it the stress is
+    # the same (a shear force or moment lost or flipped in it would show at once)
+    a, b = pair["renewing"]["final_deviatoric_stress_kpa"], pair["once"]["final_deviatoric_stress_kpa"]
+    assert abs(a - b) <= 0.01 * b, pair

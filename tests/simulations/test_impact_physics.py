@@ -7,10 +7,10 @@ Each run is the real script in a real ``yade`` child::
 One layer (LAYER_M, about 2,500 particles of the paper's size, instead of the
 paper's 20 × 20 × 3.89 m and 200,000) is made once ('packed', the default) by a
 module fixture and shared by the three impact cases, as the service shares it (the
-rolling-resistance claims also use two more layers, OTHER_SEEDS). The layer is
+rolling-resistance claims also use four more layers, OTHER_SEEDS). The layer is
 shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
-as the paper's energy terms suggest. Runtime about 5-6 minutes on one core
+as the paper's energy terms suggest. Runtime about 7-8 minutes on one core
 (each layer about 40 s, each 0.5 s impact 15-30 s).
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
@@ -93,10 +93,11 @@ def runs(work, layer):
 
 
 # The rolling-resistance claims are checked on OTHER_SEEDS' layers too: on a layer this small
-# the projectile's course depends on the grains it meets. Of the layers tried, seed 2's
-# projectile without rolling resistance rebounded a little and went no deeper than with it
-# (0.229 against 0.223 m), while seeds 1 and 3 gave 2.1x and 1.9x.
-OTHER_SEEDS = (2, 3)
+# the projectile's course depends on the grains it meets. Without rolling resistance it went
+# 1.04-2.1x as deep as with it on the layers of seeds 1-3, and which seed gave what changed
+# with the preparation's path (2.1 / 1.04 / 1.9x, then 1.04 / 1.40 / 1.80x once the contact
+# renewal became exact): three layers were too few for a mean, so five.
+OTHER_SEEDS = (2, 3, 4, 5)
 
 
 @pytest.fixture(scope="module")
@@ -170,9 +171,9 @@ def test_max_projectile_force_grows_with_velocity(runs):
 
 def test_rolling_resistance_reduces_penetration(pairs):
     # paper (Fig 5b, c): with rolling resistance the projectile rebounds (first impact
-    # 0.28 m); without it it keeps going down (0.77 m at rest). Measured on three packed
-    # test layers (seeds 1-3): 0.24 / 0.22 / 0.22 m then a rebound, against 0.51 / 0.23 /
-    # 0.41 m without rolling, with no rebound on two of them.
+    # 0.28 m); without it it keeps going down (0.77 m at rest). Measured on five packed
+    # test layers (seeds 1-5): 0.24 / 0.23 / 0.21 / 0.25 / 0.27 m then a rebound, against
+    # 0.25 / 0.32 / 0.37 / 0.46 / 0.39 m without rolling, with no rebound on any of them.
     def rebound(out):
         z = out["arrays"]["projectile_penetration"]
         return -float(np.min(z[int(np.argmax(z)):]))
@@ -190,9 +191,9 @@ def test_rolling_resistance_reduces_penetration(pairs):
     for w, _ in pairs:
         assert rebound(w) + w["attrs"]["max_penetration"] > 0.1, rebound(w)
     # without rolling: no rebound on most layers
-    assert sum(sinks(o) for _, o in pairs) >= 2, [a["final_penetration"] for a in a0]
+    assert sum(sinks(o) for _, o in pairs) > len(pairs) / 2, [a["final_penetration"] for a in a0]
     # deeper without rolling: paper 0.77 vs 0.33 m (2.3x); never shallower by more than 5 %
-    # on any one layer, and 1.4x on the mean (measured 1.69x)
+    # on any one layer, and 1.4x on the mean (measured 1.51x; 1.04-1.85x layer by layer)
     for w, o in zip(aw, a0):
         assert o["max_penetration"] > 0.95 * w["max_penetration"], (o["max_penetration"], w["max_penetration"])
     assert mean(a0, "max_penetration") > 1.4 * mean(aw, "max_penetration")

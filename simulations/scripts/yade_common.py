@@ -221,10 +221,10 @@ def run_renewing(finished, every=RENEW_EVERY):
     A scene whose contacts have come and gone for thousands of steps (a cloud
     compacted, a layer settling) slows down like one read back from a file
     (load_scene): the same renewal brings it back. Each renewal is exact to
-    round-off, in a moving scene as in one at rest (test_load_scene.py), but it
-    takes one zero-time iteration, so an engine that keys anything on the
-    contacts' identity (the impact's contact ledger) or on iteration numbers must
-    not run across it."""
+    round-off, in a moving scene as in one at rest (test_load_scene.py). It makes
+    new contact objects, so a phase that keys anything on the contacts' identity
+    (the impact's contact ledger) must not run across it; and it takes one
+    zero-time iteration, which shifts iteration-periodic engines by one."""
     if NO_RENEWAL or every <= 0:
         O.run()
         O.wait()

@@ -10,8 +10,9 @@ module fixture and shared by the three impact cases, as the service shares it (t
 rolling-resistance claims also use four more layers, OTHER_SEEDS). The layer is
 shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
-as the paper's energy terms suggest. Runtime about 7-8 minutes on one core
-(each layer about 40 s, each 0.5 s impact 15-30 s).
+as the paper's energy terms suggest. The runs go two at a time (parallel.Jobs): about
+7-8 minutes of one core's work (each layer about 40 s, each 0.5 s impact 15-30 s)
+in about half that on two.
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
 """
@@ -23,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from .parallel import Jobs
 
 pytestmark = [
     pytest.mark.physics,
@@ -77,21 +80,6 @@ def work(tmp_path_factory):
     return tmp_path_factory.mktemp("impact")
 
 
-@pytest.fixture(scope="module")
-def layer(work):
-    path = work / "layer.yade.gz"
-    out = run_job(work / "prepare", params(), "prepare", path)
-    out["path"] = path
-    return out
-
-
-@pytest.fixture(scope="module")
-def runs(work, layer):
-    cases = {"v20_b02": params(), "v10_b02": params(impact_velocity_m_s=10.0),
-             "v20_b0": params(beta_r=0.0)}
-    return {name: run_job(work / name, p, "run", layer["path"]) for name, p in cases.items()}
-
-
 # The rolling-resistance claims are checked on OTHER_SEEDS' layers too: on a layer this small
 # the projectile's course depends on the grains it meets. Without rolling resistance it went
 # 1.04-2.1x as deep as with it on the layers of seeds 1-3, and which seed gave what changed
@@ -101,16 +89,45 @@ OTHER_SEEDS = (2, 3, 4, 5)
 
 
 @pytest.fixture(scope="module")
-def pairs(work, runs):
-    """(with rolling, without) impact pairs at 20 m/s, one per layer."""
-    out = [(runs["v20_b02"], runs["v20_b0"])]
+def jobs(work):
+    """Every YADE run of the module, queued two at a time (parallel.Jobs) at the first test
+    that needs one: each seed's layer, then that layer's impact cases (futures)."""
+    q = Jobs()
+    cases = {1: {"v20_b02": params(), "v10_b02": params(impact_velocity_m_s=10.0),
+                 "v20_b0": params(beta_r=0.0)}}
     for seed in OTHER_SEEDS:
+        cases[seed] = {"v20_b02": params(seed=seed), "v20_b0": params(seed=seed, beta_r=0.0)}
+    layers, runs = {}, {}
+    for seed, named in cases.items():
         d = work / ("seed%d" % seed)
         path = d / "layer.yade.gz"
-        run_job(d / "prepare", params(seed=seed), "prepare", path)
-        out.append((run_job(d / "b02", params(seed=seed), "run", path),
-                    run_job(d / "b0", params(seed=seed, beta_r=0.0), "run", path)))
-    return out
+        layers[seed] = q.submit(prepare_layer, d / "prepare", params(seed=seed), path)
+        runs[seed] = {name: q.submit(run_job, d / name, p, "run", path, after=layers[seed])
+                      for name, p in named.items()}
+    accelerated = q.submit(run_job, work / "accelerated", params(deposition_method="accelerated"),
+                           "prepare", work / "accelerated.yade.gz")
+    yield {"layers": layers, "runs": runs, "accelerated": accelerated}
+    q.close()
+
+
+def prepare_layer(workdir, p, path):
+    return dict(run_job(workdir, p, "prepare", path), path=path)
+
+
+@pytest.fixture(scope="module")
+def layer(jobs):
+    return jobs["layers"][1].result()
+
+
+@pytest.fixture(scope="module")
+def runs(jobs):
+    return {name: f.result() for name, f in jobs["runs"][1].items()}
+
+
+@pytest.fixture(scope="module")
+def pairs(jobs):
+    """(with rolling, without) impact pairs at 20 m/s, one per layer."""
+    return [(r["v20_b02"].result(), r["v20_b0"].result()) for r in jobs["runs"].values()]
 
 
 def test_layer_has_the_papers_density_and_is_at_rest(layer):
@@ -132,11 +149,10 @@ def test_layer_has_the_papers_density_and_is_at_rest(layer):
     assert info["smaller_than_paper"] is True
 
 
-def test_accelerated_deposit_is_denser_and_at_rest(work):
+def test_accelerated_deposit_is_denser_and_at_rest(jobs):
     """The frictionless 'accelerated' deposit: porosity 0.36-0.37 inside,
     denser than the paper's 0.383, at rest and trimmed to the depth."""
-    info = run_job(work / "accelerated", params(deposition_method="accelerated"), "prepare",
-                   work / "accelerated.yade.gz")["layer"]
+    info = jobs["accelerated"].result()["layer"]
     assert 0.33 < info["inner_porosity"] < 0.38, info["inner_porosity"]
     assert abs(info["static_bottom_force_n"] / info["layer_weight_n"] - 1.0) < 0.01
     assert abs(info["layer_depth_m"] - LAYER_M[2]) < 0.1, info["layer_depth_m"]

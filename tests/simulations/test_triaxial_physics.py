@@ -6,8 +6,8 @@ Each test runs the real script in a real ``yade`` child::
 
 The specimens are small (N_TEST particles instead of the paper's 10000), so
 the bands below hold at that scale. The comments give the margin and why.
-The runs are shared by module-scoped fixtures. Runtime is about 1.5-2 min on
-one core.
+The runs are shared by module-scoped fixtures and go two at a time
+(parallel.Jobs). Runtime is about 1.5-2 min of one core's work.
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
 """
@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from .parallel import Jobs
 
 pytestmark = [
     pytest.mark.physics,
@@ -82,36 +84,53 @@ def work(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def scratch_b02(work):
-    """beta_r = 0.2 at 99 kPa, run from scratch (prepares and saves the specimen)."""
-    spec = work / "spec99.yade.gz"
-    assert not spec.exists()
-    return run_job(work / "scratch_b02", paper_params(), "run", spec)
+def jobs(work):
+    """The module's YADE runs, queued two at a time (parallel.Jobs) at the first test that
+    needs one; the runs from a saved specimen wait for the run that saves it."""
+    q = Jobs()
+    spec99, spec200 = work / "spec99.yade.gz", work / "spec200.yade.gz"
+    assert not spec99.exists()
+    f = {}
+    # beta_r = 0.2 at 99 kPa, run from scratch (prepares and saves the specimen)
+    f["scratch_b02"] = q.submit(run_job, work / "scratch_b02", paper_params(), "run", spec99)
+    # mode "prepare" at 200 kPa (sigma3 is a preparation parameter)
+    f["prepared_200"] = q.submit(run_job, work / "prep200", paper_params(confining_pressure_kpa=200.0),
+                                 "prepare", spec200)
+    # the same case again, started from the saved specimen
+    f["reuse_b02"] = q.submit(run_job, work / "reuse_b02", paper_params(), "run", spec99,
+                              after=f["scratch_b02"])
+    # beta_r = 0 on the same specimen: only shear-time parameters differ
+    f["reuse_b0"] = q.submit(run_job, work / "reuse_b0", paper_params(beta_r=0.0), "run", spec99,
+                             after=f["scratch_b02"])
+    f["run_200"] = q.submit(run_job, work / "run200", paper_params(confining_pressure_kpa=200.0), "run",
+                            spec200, after=f["prepared_200"])
+    yield f
+    q.close()
 
 
 @pytest.fixture(scope="module")
-def reuse_b02(work, scratch_b02):
-    """The same case again, started from the saved specimen."""
-    return run_job(work / "reuse_b02", paper_params(), "run", work / "spec99.yade.gz")
+def scratch_b02(jobs):
+    return jobs["scratch_b02"].result()
 
 
 @pytest.fixture(scope="module")
-def reuse_b0(work, scratch_b02):
-    """beta_r = 0 on the same specimen: only shear-time parameters differ."""
-    return run_job(work / "reuse_b0", paper_params(beta_r=0.0), "run", work / "spec99.yade.gz")
+def reuse_b02(jobs):
+    return jobs["reuse_b02"].result()
 
 
 @pytest.fixture(scope="module")
-def prepared_200(work):
-    """mode "prepare" at 200 kPa (sigma3 is a preparation parameter)."""
-    return run_job(work / "prep200", paper_params(confining_pressure_kpa=200.0), "prepare",
-                   work / "spec200.yade.gz")
+def reuse_b0(jobs):
+    return jobs["reuse_b0"].result()
 
 
 @pytest.fixture(scope="module")
-def run_200(work, prepared_200):
-    return run_job(work / "run200", paper_params(confining_pressure_kpa=200.0), "run",
-                   work / "spec200.yade.gz")
+def prepared_200(jobs):
+    return jobs["prepared_200"].result()
+
+
+@pytest.fixture(scope="module")
+def run_200(jobs):
+    return jobs["run_200"].result()
 
 
 def peak(r):

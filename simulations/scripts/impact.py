@@ -994,7 +994,9 @@ OUTPUT_NAMES = ("time", "projectile_force_z", "projectile_velocity_z", "projecti
 
 def main():
     if will_prepare:
+        timing = yc.PhaseTiming("prepare")
         layer = prepare()
+        timing.dump(particles=len(S.sphere_ids))
         if MODE == "run" and SPECIMEN:
             # impact from the file just written, exactly as a later case will
             layer = load_layer()
@@ -1005,11 +1007,13 @@ def main():
         return 0
 
     start_impact()
+    timing = yc.PhaseTiming("impact")
     O.run(1, True)       # forces are not saved with the layer: one step, then the
     check_error()        # reference record (E(0), static F_bot)
     impact_tick()
     O.run()
     O.wait()
+    timing.dump(particles=len(S.sphere_ids), ledger_wall_s=ContactLedger.wall)
     check_error()
     if S.diverged:
         die_diverged()

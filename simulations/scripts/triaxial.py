@@ -527,7 +527,9 @@ def check_error():
 
 def main():
     if will_prepare:
+        timing = yc.PhaseTiming("prepare")
         spec = prepare()
+        timing.dump()
         check_error()
         if MODE == "run" and SPECIMEN:
             # shear from the file just written, exactly as a later case reusing
@@ -540,8 +542,10 @@ def main():
         return 0
 
     start_shear()
+    timing = yc.PhaseTiming("shear")
     # the contacts made again every RENEW_EVERY steps, exactly (yade_common.run_renewing)
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error))
+    timing.dump()
     check_error()
     if S.diverged:
         die_diverged()

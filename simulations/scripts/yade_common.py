@@ -35,6 +35,45 @@ EXIT_DIVERGED = 3
 EXIT_BAD_INPUT = 2
 
 
+TIMING_FILE = os.environ.get("GRAINLAB_TIMING")
+#   when set, a file: each timed phase appends one JSON line of YADE's engine
+#   timings (O.timingEnabled; bench/bench_profile.py reads them)
+
+
+class PhaseTiming:
+    """YADE's per-engine wall times over one phase of a script (GRAINLAB_TIMING)."""
+
+    def __init__(self, phase):
+        self.phase = phase
+        if not TIMING_FILE:
+            return
+        O.timingEnabled = True
+        self.wall0 = time.time()
+        self.iter0 = O.iter
+        self.base = [(type(e).__name__, e.execTime, e.execCount) for e in O.engines]
+        self.renewals0 = dict(RENEWALS)
+
+    def dump(self, **extra):
+        if not TIMING_FILE:
+            return
+        rows = []
+        for i, e in enumerate(O.engines):
+            name = type(e).__name__
+            t0, n0 = 0, 0
+            if i < len(self.base) and self.base[i][0] == name:
+                t0, n0 = self.base[i][1], self.base[i][2]
+            rows.append({"engine": name, "label": e.label, "time_s": (e.execTime - t0) * 1e-9,
+                         "count": e.execCount - n0})
+        line = {"phase": self.phase, "wall_s": time.time() - self.wall0,
+                "iterations": O.iter - self.iter0, "bodies": len(O.bodies),
+                "interactions": O.interactions.countReal(), "engines": rows,
+                "renewals": RENEWALS["count"] - self.renewals0["count"],
+                "renewal_wall_s": RENEWALS["wall_s"] - self.renewals0["wall_s"]}
+        line.update(extra)
+        with open(TIMING_FILE, "a") as f:
+            f.write(json.dumps(line) + "\n")
+
+
 class Diverged(RuntimeError):
     """The simulation blew up (NaN, particles escaping the box)."""
 
@@ -239,8 +278,20 @@ def run_renewing(finished, every=RENEW_EVERY):
         renew_contacts()
 
 
+RENEWALS = {"count": 0, "wall_s": 0.0}   # in this process, for PhaseTiming
+
+
 def renew_contacts():
     """The scene's contacts made again in one zero-time step, with their state (load_scene)."""
+    t0 = time.time()
+    try:
+        return _renew_contacts()
+    finally:
+        RENEWALS["count"] += 1
+        RENEWALS["wall_s"] += time.time() - t0
+
+
+def _renew_contacts():
     saved = {}
     for I in O.interactions:
         if I.isReal:

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_overhead, bench_renewal, bench_scaling,
-                   bench_sharing, bench_threads)
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_overhead, bench_profile, bench_renewal,
+                   bench_scaling, bench_sharing, bench_threads)
 
 pytestmark = pytest.mark.slow
 
@@ -53,3 +53,22 @@ def test_renewal_bench_runs():
     # the same (a shear force or moment lost or flipped in it would show at once)
     a, b = pair["renewing"]["final_deviatoric_stress_kpa"], pair["once"]["final_deviatoric_stress_kpa"]
     assert abs(a - b) <= 0.01 * b, pair
+
+
+def test_profile_bench_accounts_for_the_wall_time():
+    result = bench_profile.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.005",
+                                 "--cases", "beta_r=0", "beta_r=0.2", "--side-by-side"])
+    phases = [p for c in [result["prepare"], *result["cases"]] for p in c["phases"]]
+    assert [p["phase"] for p in phases] == ["prepare", "impact", "impact"]
+    for p in phases:
+        assert p["steps"] > 0 and p["particle_steps_per_s"] > 0
+        # the engines' times and the rest add up to the phase's wall time, the contact
+        # loop the largest engine (YADE's own timings, O.timingEnabled)
+        assert sum(p["share"].values()) == pytest.approx(1.0, abs=0.01)
+        engines = {k: v for k, v in p["share"].items() if k not in ("other", "renewals")}
+        assert max(engines, key=engines.get) == "InteractionLoop", p["share"]
+    # the contact ledger only walks the contacts with rolling resistance, inside the
+    # engine that calls it
+    b0, b02 = (c["phases"][0] for c in result["cases"])
+    assert b0["ms_per_step_ledger"] == 0
+    assert 0 < b02["ms_per_step_ledger"] <= b02["ms_per_step_by_engine"]["grainlab_impulse"]

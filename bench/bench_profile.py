@@ -1,0 +1,122 @@
+"""Where a case's time goes: YADE's own engine timings for its preparation and its run.
+
+    .venv/bin/python -m bench.bench_profile --kind impact --layer 20 20 3.89 --duration 0.02 \\
+        --cases beta_r=0 beta_r=0.2 --out bench/results/profile_impact_paper.json
+
+Runs the kind's script directly (no service): one preparation, then each case from it, one
+after the other, or two at a time with --side-by-side (as the two default workers run them).
+The scripts write `O.timingEnabled` figures when GRAINLAB_TIMING names a file
+(yade_common.PhaseTiming); this reads them back and reports, per phase, ms per step,
+particle-steps per second and each engine's share of the phase's wall time. "other" is what
+no engine accounts for: Python between runs, contact renewals, output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from simulations import get_kind
+
+from .common import record, run_direct
+
+
+def parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_assignments(items: list[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"expected name=value, got {item!r}")
+        out[key] = parse_value(value)
+    return out
+
+
+def summarise(line: dict) -> dict:
+    """One phase's timing line as ms per step and engine shares."""
+    wall, steps = line["wall_s"], max(1, line["iterations"])
+    n = line.get("particles") or line["bodies"]
+    engines: dict[str, float] = {}
+    for e in line["engines"]:
+        name = e["label"] or e["engine"]
+        engines[name] = engines.get(name, 0.0) + e["time_s"]
+    engines["renewals"] = line.get("renewal_wall_s", 0.0)
+    engines["other"] = max(0.0, wall - sum(engines.values()))
+    row = {"phase": line["phase"], "particles": n, "interactions": line["interactions"],
+            "steps": line["iterations"], "wall_s": round(wall, 2),
+            "ms_per_step": round(1e3 * wall / steps, 3),
+            "particle_steps_per_s": round(n * steps / wall) if wall > 0 else None,
+            "renewals": line.get("renewals", 0),
+            "share": {k: round(v / wall, 4) for k, v in sorted(engines.items(), key=lambda kv: -kv[1]) if v > 0},
+            "ms_per_step_by_engine": {k: round(1e3 * v / steps, 3) for k, v in engines.items() if v > 0}}
+    if "ledger_wall_s" in line:   # the impact's contact ledger, inside the grainlab_impulse engine
+        row["ms_per_step_ledger"] = round(1e3 * line["ledger_wall_s"] / steps, 3)
+    return row
+
+
+def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: str) -> dict:
+    tf = work / f"timing-{name}.jsonl"
+    run = run_direct(kind, params, work, mode=mode, specimen=specimen, env={"GRAINLAB_TIMING": str(tf)})
+    phases = [summarise(json.loads(t)) for t in tf.read_text().splitlines()]
+    out = {"name": name, "wall_s": round(run["wall_s"], 2), "phases": phases}
+    if mode == "run":   # the case's summary values, to see what a parameter changes besides the time
+        attrs = run["meta"].get("attrs", {})
+        out["summary"] = {k: attrs[k] for k in get_kind(kind).summary if k in attrs}
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--kind", choices=("impact", "triaxial"), default="impact")
+    ap.add_argument("--layer", type=float, nargs=3, metavar=("X", "Y", "Z"), help="impact: layer_size_m")
+    ap.add_argument("--particles", type=int, help="triaxial: particle_count")
+    ap.add_argument("--duration", type=float, help="impact: duration_s of each case")
+    ap.add_argument("--strain", type=float, help="triaxial: axial_strain_max of each case")
+    ap.add_argument("--param", nargs="*", default=[], metavar="NAME=VALUE", help="base parameters")
+    ap.add_argument("--cases", nargs="*", default=[], metavar="NAME=VALUE",
+                    help="one case per argument, on top of the base (default: the base alone); "
+                         "an argument may hold several assignments: 'beta_r=0 damping=0.1'")
+    ap.add_argument("--side-by-side", action="store_true", help="run the cases two at a time")
+    ap.add_argument("--specimen", type=Path, help="reuse this prepared specimen or layer file (no preparation)")
+    ap.add_argument("--keep", type=Path, help="keep the prepared specimen or layer at this path")
+    ap.add_argument("--out", type=Path, default=None)
+    args = ap.parse_args(argv)
+
+    base = parse_assignments(args.param)
+    if args.layer:
+        base["layer_size_m"] = args.layer
+    if args.particles:
+        base["particle_count"] = args.particles
+    if args.duration:
+        base["duration_s"] = args.duration
+    if args.strain:
+        base["axial_strain_max"] = args.strain
+    cases = [(c, {**base, **parse_assignments(c.split())}) for c in args.cases] or [("base", base)]
+
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        result: dict[str, Any] = {"kind": args.kind, "base": base, "side_by_side": args.side_by_side}
+        specimen = args.specimen
+        if specimen is None:
+            specimen = args.keep or work / "specimen.yade.gz"
+            result["prepare"] = timed(args.kind, base, work, "prepare", specimen, "prepare")
+        with ThreadPoolExecutor(max_workers=2 if args.side_by_side else 1) as pool:
+            futures = [pool.submit(timed, args.kind, p, work, "run", specimen, f"case{i}")
+                       for i, (_, p) in enumerate(cases)]
+            result["cases"] = [dict(f.result(), case=c) for (c, _), f in zip(cases, futures)]
+    record(result, args.out)
+    return result
+
+
+if __name__ == "__main__":
+    main()

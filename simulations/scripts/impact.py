@@ -70,7 +70,7 @@ DEFAULTS = {
     "layer_size_m": [20.0, 20.0, 3.89], "projectile_radius_m": 0.5,
     "impact_velocity_m_s": 20.0, "projectile_density_kg_m3": 2600.0, "duration_s": 0.5,
     "deposition_method": "accelerated", "deposition_damping": 0.7,
-    "record_interval_s": 5e-4,
+    "record_interval_s": 5e-4, "fine_time_step_factor": 0.25,
 }
 
 G = 9.81
@@ -107,12 +107,11 @@ CONTACT_PASS_S = 5e-4
 #   the contact ledger (see ContactLedger) walks every interaction once per this much
 #   simulated time (about 3 normal steps); a pass costs about as much as 9 time steps
 #   (Python, 4.4 us per contact)
-FINE_DT_FACTOR = 0.25
 FINE_DT_S = 0.1
-#   during the first FINE_DT_S after release the time step is FINE_DT_FACTOR x the
-#   stable one: YADE counts sliding as slip x final shear force, which misses
-#   ½|F_trial - F|²/ks per step, a first-order error in dt that is large while grains
-#   slide at metres per second (IMPACT.md, "Energy")
+#   during the first FINE_DT_S after release the time step is FINE_DT_FACTOR (the
+#   parameter fine_time_step_factor) x the stable one: YADE counts sliding as slip x
+#   final shear force, which misses ½|F_trial - F|²/ks per step, a first-order error in
+#   dt that is large while grains slide at metres per second (IMPACT.md, "Energy")
 
 TRACE = bool(os.environ.get("GRAINLAB_TRACE"))
 t_start = time.time()
@@ -132,6 +131,7 @@ job = yc.read_job()
 P = dict(DEFAULTS)
 P.update({k: v for k, v in job["params"].items() if v is not None})
 MODE = job["mode"]
+FINE_DT_FACTOR = float(P["fine_time_step_factor"])
 OUT = job["output_dir"]
 SPECIMEN = job.get("specimen_path")
 os.makedirs(OUT, exist_ok=True)

@@ -170,6 +170,7 @@ class S:
     stage_t0 = 0.0
     sphere_ids = []
     prep_fraction = 0.0
+    peaks = {}             # largest values of the stage so far, for its progress (slowdown)
     diverged = None
     error = None
     done = False
@@ -361,6 +362,16 @@ def at_rest(stage):
     return ok, unb, v_rms
 
 
+def slowdown(key, value, target):
+    """How far `value` has come down from its peak of this stage towards `target`, on a log
+    scale: 0 until it falls below its peak, 1 at the target. The progress of a stage that
+    ends when things stop moving; S.peaks keeps each stage's peaks."""
+    peak = S.peaks[key] = max(S.peaks.get(key, 0.0), value)
+    if value <= target:
+        return 1.0
+    return math.log(peak / value) / math.log(peak / target)   # peak >= value > target > 0
+
+
 def prep_tick():
     zmax = check_divergence_layer()
     if S.diverged:
@@ -370,14 +381,22 @@ def prep_tick():
     if TRACE and O.iter % 1000 < 100:   # renewals shift the ticks off round numbers
         sys.stderr.write("trace %s it=%d t=%.3f unb=%.4f vrms=%.4g zmax=%.3f dt=%.3g\n"
                          % (S.stage, O.iter, O.time, unb, v_rms, zmax, O.dt))
-    # fraction: the top of the cloud coming down to H, then the rest criterion
-    drop = max(1e-9, S.cloud_height - H)
-    fell = min(1.0, max(0.0, (S.cloud_height - zmax) / drop))
+    # fraction: the fall up to 0.6 (the top of the cloud coming down to H, or the grains
+    # slowing down: a tiled packing hardly comes down), then the settling: the slowest of
+    # its rest criteria
+    d = 2.0 * R_MEAN
     if S.stage == "fall":
-        S.prep_fraction = max(S.prep_fraction, 0.6 * fell)
-    else:
-        S.prep_fraction = max(S.prep_fraction, 0.6 + 0.4 * min(1.0, max(
-            0.0, math.log10(max(unb, 1e-9)) / math.log10(REST_UNBALANCED))))
+        drop = max(1e-9, S.cloud_height - H)
+        fell = min(1.0, max(0.0, (S.cloud_height - zmax) / drop))
+        v_formed = FORMED_SPEED_FRAC * math.sqrt(S.gravity_factor * G * d)
+        S.prep_fraction = max(S.prep_fraction, 0.6 * max(fell, slowdown("fall_v", v_rms, v_formed)))
+    elif since >= 0.05:    # (just after the quench everything is still)
+        weight = S.layer_mass * G
+        bottom_error = abs(-float(O.forces.f(BOTTOM)[2]) - weight) / weight
+        settled = min(slowdown("unb", unb, REST_UNBALANCED),
+                      slowdown("v", v_rms, REST_SPEED_FRAC * math.sqrt(G * d)),
+                      slowdown("bottom", bottom_error, REST_BOTTOM_TOL))
+        S.prep_fraction = max(S.prep_fraction, 0.6 + 0.4 * settled)
     if O.time > DEPOSITION_MAX_TIME_S and not rest:
         warn("deposition not at rest after %.0f s of simulated time (unbalanced %.3g, rms speed "
              "%.3g m/s): layer kept as it is" % (O.time, unb, v_rms))

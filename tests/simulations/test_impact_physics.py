@@ -149,6 +149,22 @@ def test_layer_has_the_papers_density_and_is_at_rest(layer):
     assert info["smaller_than_paper"] is True
 
 
+def test_layer_progress_climbs_through_the_fall_and_the_settling(layer):
+    """The bar a user watches: up to 60 % through the fall, the rest through the settling.
+    A tiled packing hardly comes down from its height, so the height alone left the bar at
+    28 % for the whole fall on this layer, and it showed 100 % for the whole settling."""
+    lines = [json.loads(line.split(" ", 1)[1]) for line in layer["stdout"].splitlines()
+             if line.startswith("GRAINLAB_PROGRESS ")]
+    fractions = [d["fraction"] for d in lines]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0
+    fall = [d["fraction"] for d in lines if d["stage"] == "fall"]
+    settle = [d["fraction"] for d in lines if d["stage"] == "settle"]
+    assert len(fall) >= 3 and len(settle) >= 3, lines
+    assert 0.4 < fall[-1] <= 0.6, fall
+    # not at 100 % before the layer is at rest
+    assert all(0.6 <= f < 1.0 for f in settle), settle
+
+
 def test_accelerated_deposit_is_denser_and_at_rest(jobs):
     """The frictionless 'accelerated' deposit: porosity 0.36-0.37 inside,
     denser than the paper's 0.383, at rest and trimmed to the depth."""

@@ -103,10 +103,11 @@ REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ..
 REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)
 WALL_EXTRA_HEIGHT_M = 40.0   # lateral walls this far above the cloud (20 m/s ejecta: 20 m)
 PREP_WEIGHT_IN_RUN = 0.5     # share of the progress bar for the deposition in "run"
-CONTACT_PASS_S = 5e-4
+CONTACT_PASS_S = 1.5e-3
 #   the contact ledger (see ContactLedger) walks every interaction once per this much
-#   simulated time (about 3 normal steps); a pass costs about as much as 9 time steps
-#   (Python, 4.4 us per contact)
+#   simulated time (about 8 normal steps); a pass costs about as much as 2-3 time steps
+#   (Python, about 1 us per contact). It only misses contacts that start and end between
+#   two passes: Ē was the same at 0.5 ms (bench/README.md, "Where a case's time goes")
 FINE_DT_S = 0.1
 #   during the first FINE_DT_S after release the time step is FINE_DT_FACTOR (the
 #   parameter fine_time_step_factor) x the stable one: YADE counts sliding as slip x
@@ -602,17 +603,18 @@ class ContactLedger:
     contacts that exist. The paper's rolling spring has no threshold: when a contact
     opens, the law erases it with its moment, and that energy is counted nowhere (Ē -25
     to -36 % without this ledger). Every CONTACT_PASS_S of simulated time one pass over
-    the interactions records each contact's ½|M|²/kr, keyed by (id1, id2,
-    iterMadeReal), so that a contact that opened and closed again between two passes
-    counts as a new one. A key seen at the previous pass and absent now is a contact
-    that opened: its last seen bending energy goes to ``lost_bending``.
+    the interactions keeps a reference to each contact's physics object, keyed by (id1,
+    id2, iterMadeReal), so that a contact that opened and closed again between two passes
+    counts as a new one. A key seen at the previous pass and absent now is a contact that
+    opened. YADE drops an opening contact's physics without touching it again, so the
+    reference still holds the moment of the contact's last step: its ½|M|²/kr goes to
+    ``lost_bending``. Only a contact that both starts and ends between two passes is
+    missed.
 
     Shear and normal energy are not counted here. Fn goes to 0 as a contact opens and
     Fs <= tan(φ) Fn follows it down, and YADE's shearDissip already counts that
     release as the contact slides. Counting their last-seen energy again
-    over-counts: measured +26 % of E(0) on the test layer. The bending energy a
-    contact gains or loses between its last pass and its opening is the error of the
-    ledger, first order in the pass period.
+    over-counts: measured +26 % of E(0) on the test layer.
     """
     prev = {}
     lost_bending = 0.0
@@ -627,15 +629,13 @@ class ContactLedger:
         if not cls.bending:
             cls.passes += 1
             return
-        cur = {}
-        for I in O.interactions:
-            ph = I.phys
-            if ph.kr > 0:
-                cur[(I.id1, I.id2, I.iterMadeReal)] = 0.5 * ph.moment_bending.squaredNorm() / ph.kr
+        cur = {(I.id1, I.id2, I.iterMadeReal): I.phys for I in O.interactions}
         prev = cls.prev
         for k in prev.keys() - cur.keys():
-            cls.lost_bending += prev[k]
-            cls.opened += 1
+            ph = prev[k]
+            if ph.kr > 0:
+                cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
+                cls.opened += 1
         cls.prev = cur
         cls.passes += 1
         cls.wall += time.time() - t0

@@ -279,15 +279,16 @@ def test_energy_balance_with_rolling(runs):
     The paper's rolling spring has no threshold, so the bending energy ½|M|²/kr stored in
     a contact vanishes with it when the contact opens. The script's contact ledger counts
     it as dissipated (IMPACT.md, "Energy"). Without the ledger Ē reached -25 to -36 %.
-    Measured with it, test 3 on this layer: -2.7 % (passes every 0.5 ms; -4.1 % every
-    1.5 ms: the ledger misses the contacts that open and close between two passes).
+    Measured with it, test 3 on this layer: -2.7 % (a pass every 1.5 ms, each opened
+    contact's moment read at its last step; it misses the contacts that start and end
+    between two passes).
     """
     out = runs["v20_b02"]
     a, e = out["attrs"], out["arrays"]["energy_balance_error"]
     assert a["max_abs_energy_balance_error"] < 0.05, a["max_abs_energy_balance_error"]
     assert np.max(e) < 0.01
     # the ledger is not idle: the bending energy of opened contacts is a large share of
-    # the projectile's 272 kJ (measured 17-19 %), friction the largest
+    # the projectile's 272 kJ (measured 23-25 % on the five layers), friction the largest
     e0 = a["initial_total_energy"]
     assert 0.05 < a["final_contact_opening_bending_loss"] / e0 < 0.4, a["final_contact_opening_bending_loss"]
     assert a["final_friction_dissipation"] > a["final_contact_opening_bending_loss"]

@@ -1,6 +1,6 @@
 """Where a case's time goes: YADE's own engine timings for its preparation and its run.
 
-    .venv/bin/python -m bench.bench_profile --kind impact --layer 20 20 3.89 --duration 0.02 \\
+    .venv/bin/python -m bench.bench_profile --kind impact --layer 20 20 3.89 --duration 0.01 \\
         --cases beta_r=0 beta_r=0.2 --out bench/results/profile_impact_paper.json
 
 Runs the kind's script directly (no service): one preparation, then each case from it, one
@@ -47,9 +47,11 @@ def summarise(line: dict) -> dict:
     wall, steps = line["wall_s"], max(1, line["iterations"])
     n = line.get("particles") or line["bodies"]
     engines: dict[str, float] = {}
+    calls: dict[str, int] = {}
     for e in line["engines"]:
         name = e["label"] or e["engine"]
         engines[name] = engines.get(name, 0.0) + e["time_s"]
+        calls[name] = calls.get(name, 0) + e["count"]
     engines["renewals"] = line.get("renewal_wall_s", 0.0)
     engines["other"] = max(0.0, wall - sum(engines.values()))
     row = {"phase": line["phase"], "particles": n, "interactions": line["interactions"],
@@ -58,7 +60,8 @@ def summarise(line: dict) -> dict:
             "particle_steps_per_s": round(n * steps / wall) if wall > 0 else None,
             "renewals": line.get("renewals", 0),
             "share": {k: round(v / wall, 4) for k, v in sorted(engines.items(), key=lambda kv: -kv[1]) if v > 0},
-            "ms_per_step_by_engine": {k: round(1e3 * v / steps, 3) for k, v in engines.items() if v > 0}}
+            "ms_per_step_by_engine": {k: round(1e3 * v / steps, 3) for k, v in engines.items() if v > 0},
+            "calls": calls}
     if "ledger_wall_s" in line:   # the impact's contact ledger, inside the grainlab_impulse engine
         row["ms_per_step_ledger"] = round(1e3 * line["ledger_wall_s"] / steps, 3)
     return row

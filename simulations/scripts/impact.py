@@ -350,17 +350,19 @@ def check_divergence_layer():
 
 def at_rest(stage):
     """The layer is formed (under the deposition gravity: the bed has stopped
-    falling) or at rest (under real gravity: static equilibrium)."""
+    falling) or at rest (under real gravity: static equilibrium). Returns (ok, the
+    criteria: name -> (value, the bound it must fall below))."""
     unb, v_rms = layer_state()
     d = 2.0 * R_MEAN
     if stage == "fall":
-        ok = unb < FORMED_UNBALANCED and v_rms < FORMED_SPEED_FRAC * math.sqrt(
-            S.gravity_factor * G * d)
+        crit = {"unbalanced": (unb, FORMED_UNBALANCED),
+                "speed": (v_rms, FORMED_SPEED_FRAC * math.sqrt(S.gravity_factor * G * d))}
     else:
-        fbot = -float(O.forces.f(BOTTOM)[2])
-        ok = (unb < REST_UNBALANCED and v_rms < REST_SPEED_FRAC * math.sqrt(G * d)
-              and abs(fbot - S.layer_mass * G) < REST_BOTTOM_TOL * S.layer_mass * G)
-    return ok, unb, v_rms
+        weight = S.layer_mass * G
+        crit = {"unbalanced": (unb, REST_UNBALANCED),
+                "speed": (v_rms, REST_SPEED_FRAC * math.sqrt(G * d)),
+                "bottom": (abs(-float(O.forces.f(BOTTOM)[2]) - weight), REST_BOTTOM_TOL * weight)}
+    return all(value < bound for value, bound in crit.values()), crit
 
 
 def slowdown(key, value, target):
@@ -378,25 +380,20 @@ def prep_tick():
     if S.diverged:
         return
     since = O.time - S.stage_t0
-    rest, unb, v_rms = at_rest(S.stage)
+    rest, crit = at_rest(S.stage)
+    unb, v_rms = crit["unbalanced"][0], crit["speed"][0]
     if TRACE and O.iter % 1000 < 100:   # renewals shift the ticks off round numbers
         sys.stderr.write("trace %s it=%d t=%.3f unb=%.4f vrms=%.4g zmax=%.3f dt=%.3g\n"
                          % (S.stage, O.iter, O.time, unb, v_rms, zmax, O.dt))
     # fraction: the fall up to 0.6 (the top of the cloud coming down to H, or the grains
     # slowing down: a tiled packing hardly comes down), then the settling: the slowest of
     # its rest criteria
-    d = 2.0 * R_MEAN
     if S.stage == "fall":
         drop = max(1e-9, S.cloud_height - H)
         fell = min(1.0, max(0.0, (S.cloud_height - zmax) / drop))
-        v_formed = FORMED_SPEED_FRAC * math.sqrt(S.gravity_factor * G * d)
-        S.prep_fraction = max(S.prep_fraction, 0.6 * max(fell, slowdown("fall_v", v_rms, v_formed)))
+        S.prep_fraction = max(S.prep_fraction, 0.6 * max(fell, slowdown("fall_speed", *crit["speed"])))
     elif since >= 0.05:    # (just after the quench everything is still)
-        weight = S.layer_mass * G
-        bottom_error = abs(-float(O.forces.f(BOTTOM)[2]) - weight) / weight
-        settled = min(slowdown("unb", unb, REST_UNBALANCED),
-                      slowdown("v", v_rms, REST_SPEED_FRAC * math.sqrt(G * d)),
-                      slowdown("bottom", bottom_error, REST_BOTTOM_TOL))
+        settled = min(slowdown("settle_" + name, *vb) for name, vb in crit.items())
         S.prep_fraction = max(S.prep_fraction, 0.6 + 0.4 * settled)
     if O.time > DEPOSITION_MAX_TIME_S and not rest:
         warn("deposition not at rest after %.0f s of simulated time (unbalanced %.3g, rms speed "

@@ -294,7 +294,7 @@ def build_scene():
     ]
     ids = O.bodies.append(walls)
     assert list(ids) == WALLS, ids
-    S.sphere_ids = list(sp.toSimulation(material=gm))
+    S.sphere_ids = list(yc.in_sweep_order(sp).toSimulation(material=gm))
     factor = ACCEL_GRAVITY_FACTOR if P["deposition_method"] == "accelerated" else 1.0
     O.engines = engines(gravity=factor * G, damping=float(P["deposition_damping"]))
     O.dt = MAX_DT_PWAVE * utils.PWaveTimeStep()

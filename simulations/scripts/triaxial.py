@@ -212,7 +212,7 @@ def build_scene():
             break
     if len(sp) != N:
         raise RuntimeError("makeCloud made %d particles instead of %d" % (len(sp), N))
-    S.sphere_ids = list(sp.toSimulation(material=gm))
+    S.sphere_ids = list(yc.in_sweep_order(sp).toSimulation(material=gm))
     assert len(S.sphere_ids) == N
     r_cloud = float(np.mean([O.bodies[i].shape.radius for i in S.sphere_ids]))
     O.tags["grainlab_cloud_mean_radius"] = repr(r_cloud)

@@ -26,7 +26,7 @@ import numpy as np
 # yade names (O, CohFrictMat, ...) are injected in builtins by the launcher;
 # import them explicitly so this module also works when imported.
 from yade import *  # noqa: F401,F403
-from yade import utils  # noqa: F401
+from yade import pack, utils  # noqa: F401
 from yade.minieigenHP import Vector3  # not exported by `from yade import *`
 
 SCRIPT_FORMAT_VERSION = "1"
@@ -68,10 +68,20 @@ class PhaseTiming:
                 "iterations": O.iter - self.iter0, "bodies": len(O.bodies),
                 "interactions": O.interactions.countReal(), "engines": rows,
                 "renewals": RENEWALS["count"] - self.renewals0["count"],
-                "renewal_wall_s": RENEWALS["wall_s"] - self.renewals0["wall_s"]}
+                "renewal_wall_s": RENEWALS["wall_s"] - self.renewals0["wall_s"],
+                "x_order": x_order()}
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
+
+
+def x_order():
+    """Rank correlation of the spheres' ids (their order in memory) with their centres'
+    x: about 1 when made in_sweep_order and still so, about 0 in random order."""
+    xs = np.array([b.state.pos[0] for b in O.bodies if isinstance(b.shape, Sphere)])
+    if len(xs) < 2:
+        return None
+    return float(np.corrcoef(np.arange(len(xs)), np.argsort(np.argsort(xs)))[0, 1])
 
 
 class Diverged(RuntimeError):
@@ -221,6 +231,31 @@ NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
 # iterations between two renewals in run_renewing (a renewal costs a few Python
 # microseconds per contact: estimated at 1-2 % of 2000 steps); 0: never (after load_scene)
 RENEW_EVERY = int(os.environ.get("GRAINLAB_RENEW_EVERY", "2000"))
+
+
+BODY_ORDER = os.environ.get("GRAINLAB_BODY_ORDER", "x")
+#   "x": grains are made in order of their centre's x (in_sweep_order); "made": in the order
+#   the packing made them, for bench/bench_order.py's side-by-side comparison
+
+
+def in_sweep_order(sp):
+    """The SpherePack's spheres sorted by the x of their centres.
+
+    YADE keeps bodies in memory in the order they are made (O.load reads them back in
+    that order), and InsertionSortCollider makes its contacts sweeping along x (its
+    sortAxis 0), so the interaction loop walks the contacts in order of x. A cloud comes
+    in random order (makeCloud), so at 200,000 grains each contact reads two bodies from
+    anywhere in about 200 MB; made in order of x, consecutive contacts read neighbouring
+    bodies. Measured: the interaction loop 1.6-2.0x faster per step at 204,000 grains, the
+    gain growing with the grain count (bench/README.md, "Body order"). Grains falling or
+    being compressed move little across x, so the order holds for the rest of the run.
+    """
+    if BODY_ORDER == "made":
+        return sp
+    out = pack.SpherePack()   # SpherePack(list) would make a periodic packing
+    for c, r in sorted(sp, key=lambda cr: cr[0][0]):
+        out.add(c, r)
+    return out
 
 
 def _plain(v):

@@ -58,7 +58,7 @@ def summarise(line: dict) -> dict:
             "steps": line["iterations"], "wall_s": round(wall, 2),
             "ms_per_step": round(1e3 * wall / steps, 3),
             "particle_steps_per_s": round(n * steps / wall) if wall > 0 else None,
-            "renewals": line.get("renewals", 0),
+            "renewals": line.get("renewals", 0), "x_order": line.get("x_order"),
             "share": {k: round(v / wall, 4) for k, v in sorted(engines.items(), key=lambda kv: -kv[1]) if v > 0},
             "ms_per_step_by_engine": {k: round(1e3 * v / steps, 3) for k, v in engines.items() if v > 0},
             "calls": calls}
@@ -67,9 +67,11 @@ def summarise(line: dict) -> dict:
     return row
 
 
-def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: str) -> dict:
+def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: str,
+          env: dict[str, str] | None = None) -> dict:
     tf = work / f"timing-{name}.jsonl"
-    run = run_direct(kind, params, work, mode=mode, specimen=specimen, env={"GRAINLAB_TIMING": str(tf)})
+    run = run_direct(kind, params, work, mode=mode, specimen=specimen,
+                     env={**(env or {}), "GRAINLAB_TIMING": str(tf)})
     phases = [summarise(json.loads(t)) for t in tf.read_text().splitlines()]
     out = {"name": name, "wall_s": round(run["wall_s"], 2), "phases": phases}
     if mode == "run":   # the case's summary values, to see what a parameter changes besides the time

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_overhead, bench_profile, bench_renewal,
-                   bench_scaling, bench_sharing, bench_threads)
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_order, bench_overhead, bench_profile,
+                   bench_renewal, bench_scaling, bench_sharing, bench_threads)
 
 pytestmark = pytest.mark.slow
 
@@ -72,3 +72,17 @@ def test_profile_bench_accounts_for_the_wall_time():
     b0, b02 = (c["phases"][0] for c in result["cases"])
     assert b0["ms_per_step_ledger"] == 0
     assert 0 < b02["ms_per_step_ledger"] <= b02["ms_per_step_by_engine"]["grainlab_impulse"]
+
+
+def test_order_bench_makes_the_grains_in_order_of_x():
+    result = bench_order.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.005"])
+    made, x = result["runs"]["made"], result["runs"]["x"]
+    for run in (made, x):
+        assert [p["phase"] for p in run["prepare"]["phases"] + run["case"]["phases"]] == ["prepare", "impact"]
+    # in_sweep_order: ids follow x at the end of the deposition and of the impact (the grains
+    # fell and were struck without leaving that order); makeCloud's own order does not
+    for p in x["prepare"]["phases"] + x["case"]["phases"]:
+        assert p["x_order"] > 0.95, p
+    for p in made["prepare"]["phases"] + made["case"]["phases"]:
+        assert p["x_order"] < 0.8, p
+    assert set(result["speedup"]) == {"prepare", "impact"}

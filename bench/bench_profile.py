@@ -80,14 +80,30 @@ def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: 
     return out
 
 
-def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def case_arguments(description: str | None) -> argparse.ArgumentParser:
+    """The options that say what to run: the kind, its size and length, other parameters."""
+    ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kind", choices=("impact", "triaxial"), default="impact")
     ap.add_argument("--layer", type=float, nargs=3, metavar=("X", "Y", "Z"), help="impact: layer_size_m")
-    ap.add_argument("--particles", type=int, help="triaxial: particle_count")
+    ap.add_argument("--particles", type=int, help="triaxial: n_particles")
     ap.add_argument("--duration", type=float, help="impact: duration_s of each case")
     ap.add_argument("--strain", type=float, help="triaxial: axial_strain_max of each case")
     ap.add_argument("--param", nargs="*", default=[], metavar="NAME=VALUE", help="base parameters")
+    return ap
+
+
+def case_parameters(args: argparse.Namespace) -> dict[str, Any]:
+    """The parameters case_arguments' options give."""
+    params = parse_assignments(args.param)
+    for key, value in (("layer_size_m", args.layer), ("n_particles", args.particles),
+                       ("duration_s", args.duration), ("axial_strain_max", args.strain)):
+        if value:
+            params[key] = value
+    return params
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = case_arguments(__doc__)
     ap.add_argument("--cases", nargs="*", default=[], metavar="NAME=VALUE",
                     help="one case per argument, on top of the base (default: the base alone); "
                          "an argument may hold several assignments: 'beta_r=0 damping=0.1'")
@@ -97,15 +113,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
 
-    base = parse_assignments(args.param)
-    if args.layer:
-        base["layer_size_m"] = args.layer
-    if args.particles:
-        base["particle_count"] = args.particles
-    if args.duration:
-        base["duration_s"] = args.duration
-    if args.strain:
-        base["axial_strain_max"] = args.strain
+    base = case_parameters(args)
     cases = [(c, {**base, **parse_assignments(c.split())}) for c in args.cases] or [("base", base)]
 
     with tempfile.TemporaryDirectory() as tmp:

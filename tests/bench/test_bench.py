@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_order, bench_overhead, bench_profile,
-                   bench_renewal, bench_scaling, bench_sharing, bench_threads)
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_order, bench_order_probe, bench_overhead,
+                   bench_profile, bench_renewal, bench_scaling, bench_sharing, bench_threads)
 
 pytestmark = pytest.mark.slow
 
@@ -86,3 +86,13 @@ def test_order_bench_makes_the_grains_in_order_of_x():
     for p in made["prepare"]["phases"] + made["case"]["phases"]:
         assert p["x_order"] < 0.8, p
     assert set(result["speedup"]) == {"prepare", "impact"}
+
+
+def test_order_probe_times_the_same_packing_in_each_order():
+    result = bench_order_probe.main(["--layer", "1.5", "1.5", "0.8", "--steps", "3", "--orders", "random", "x"])
+    random_order, x_order = result["rows"]
+    assert (random_order["order"], x_order["order"]) == ("random", "x")
+    assert random_order["grains"] == x_order["grains"] > 50   # one packing, made in two orders
+    for row in result["rows"]:
+        assert row["contacts"] > 0 and row["ms_per_step"] > 0
+        assert set(row["ms_per_step_by_engine"]) >= {"InteractionLoop", "NewtonIntegrator"}

@@ -1,0 +1,85 @@
+"""Body order probe, run inside YADE (bench/README.md, "Body order"):
+
+    yade -n -j 1 -x bench/yade/order_probe.py ORDER LX LY H STEPS OUT.jsonl
+
+The same dense packing (YADE's randomPeriPack, about 4000 grains, tiled over LX x LY x H
+m), its grains made in ORDER: `random` (shuffled, as makeCloud makes a cloud), `tile`
+(cellFill's order), `x` (sorted by x, as the scripts make them) or `morton` (a Z-order
+curve over cells of one diameter). Radii 0.1 % larger, so that the packing starts in
+contact; gravity, friction and rolling stiffness on, damping 0.7. After 5 steps, times
+STEPS steps with O.timingEnabled and appends one JSON line to OUT: ms per step and per
+engine, contacts and the collider's pairs.
+"""
+import json
+import math
+import random
+import sys
+import time
+
+from yade import pack
+
+order, out = sys.argv[1], sys.argv[6]
+LX, LY, H = (float(a) for a in sys.argv[2:5])
+steps = int(sys.argv[5])
+R, SPREAD = 0.1, 0.25
+v_mean = 4.0 / 3.0 * math.pi * R ** 3 * (1.0 + SPREAD ** 2)
+side = (4000 * v_mean / 0.25) ** (1.0 / 3.0)
+sp = pack.randomPeriPack(radius=R, initSize=Vector3(side, side, side), rRelFuzz=SPREAD, seed=1, noPrint=True)
+size = sp.cellSize
+cell = pack.SpherePack()
+for c, r in sp:
+    cell.add(Vector3(*(c[i] % size[i] for i in range(3))), r)
+cell.cellSize = size
+cell.cellFill(Vector3(LX, LY, H + 2 * R))
+grains = [(c, r) for c, r in cell if r <= c[0] <= LX - r and r <= c[1] <= LY - r and r <= c[2] <= H]
+
+
+def morton(c):
+    ix, iy, iz = (int(c[i] / (2 * R)) for i in range(3))
+    k = 0
+    for b in range(21):
+        k |= ((ix >> b) & 1) << (3 * b) | ((iy >> b) & 1) << (3 * b + 1) | ((iz >> b) & 1) << (3 * b + 2)
+    return k
+
+
+if order == "random":
+    random.Random(1).shuffle(grains)
+elif order == "x":
+    grains.sort(key=lambda g: g[0][0])
+elif order == "morton":
+    grains.sort(key=lambda g: morton(g[0]))
+elif order != "tile":
+    raise SystemExit("ORDER must be random, tile, x or morton, got %r" % order)
+
+O.reset()
+wm = CohFrictMat(young=1e8, poisson=0.3, density=0, frictionAngle=0, isCohesive=False, momentRotationLaw=False,
+                 alphaKr=0, alphaKtw=0, etaRoll=-1, etaTwist=-1)
+gm = CohFrictMat(young=1e8, poisson=0.3, density=2600, frictionAngle=math.radians(45), isCohesive=False,
+                 momentRotationLaw=True, alphaKr=0.02, alphaKtw=0, etaRoll=-1, etaTwist=-1)
+O.materials.append(wm)
+O.materials.append(gm)
+O.bodies.append(utils.box((LX / 2, LY / 2, -2 * R), (LX / 2 + 4 * R, LY / 2 + 4 * R, 2 * R), fixed=True, material=wm))
+for c, r in grains:
+    O.bodies.append(utils.sphere(c, r * 1.001, material=gm))
+O.engines = [
+    ForceResetter(),
+    InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()]),
+    InteractionLoop([Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Box_Sphere_ScGeom6D()],
+                    [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
+                    [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(always_use_moment_law=True, useIncrementalForm=True)]),
+    NewtonIntegrator(damping=0.7, gravity=(0, 0, -9.81)),
+]
+O.dt = 0.5 * utils.PWaveTimeStep()
+O.run(5, True)
+O.timingEnabled = True
+base = [e.execTime for e in O.engines]
+t0 = time.time()
+O.run(steps, True)
+wall = time.time() - t0
+res = {"order": order, "grains": len(grains), "contacts": O.interactions.countReal(),
+       "pairs": len(O.interactions), "steps": steps, "ms_per_step": 1e3 * wall / steps,
+       "ms_per_step_by_engine": {type(e).__name__: (e.execTime - b) * 1e-6 / steps
+                                 for e, b in zip(O.engines, base)}}
+print(json.dumps(res))
+with open(out, "a") as f:
+    f.write(json.dumps(res) + "\n")

@@ -243,12 +243,14 @@ def in_sweep_order(sp):
 
     YADE keeps bodies in memory in the order they are made (O.load reads them back in
     that order), and InsertionSortCollider makes its contacts sweeping along x (its
-    sortAxis 0), so the interaction loop walks the contacts in order of x. A cloud comes
-    in random order (makeCloud), so at 200,000 grains each contact reads two bodies from
-    anywhere in about 200 MB; made in order of x, consecutive contacts read neighbouring
-    bodies. Measured: the interaction loop 1.6-2.0x faster per step at 204,000 grains, the
-    gain growing with the grain count (bench/README.md, "Body order"). Grains falling or
-    being compressed move little across x, so the order holds for the rest of the run.
+    sortAxis 0), so the interaction loop walks the contacts in order of x. Made in
+    order of x, consecutive contacts read neighbouring bodies; made in random order (a
+    makeCloud cloud), each contact reads two bodies from anywhere in the scene's
+    gigabytes. Grains falling or being compressed move little across x, so the order
+    holds for the rest of the run (yade_common.x_order, tests/bench). Measured in
+    bench/README.md, "Body order": at 204,000 grains the contact loop 1.3-2x faster than
+    in random order; the paper's `packed` layer, whose tiles already come nearly in
+    order of x, 1.14x per deposition step and 1.16x per impact step.
     """
     if BODY_ORDER == "made":
         return sp

@@ -41,7 +41,13 @@ TIMING_FILE = os.environ.get("GRAINLAB_TIMING")
 
 
 class PhaseTiming:
-    """YADE's per-engine wall times over one phase of a script (GRAINLAB_TIMING)."""
+    """YADE's per-engine wall times over one phase of a script (GRAINLAB_TIMING).
+
+    Engines are matched to the phase's start by position and type: an engine built
+    during the phase counts from 0, which is right for the preparations (they build
+    their engines inside the phase); the runs change their engines' attributes and never
+    replace one (replacing the NewtonIntegrator mid-run stops collision detection).
+    """
 
     def __init__(self, phase):
         self.phase = phase

@@ -256,7 +256,7 @@ def in_sweep_order(sp):
     holds for the rest of the run (yade_common.x_order, tests/bench). Measured in
     bench/README.md, "Body order": at 204,000 grains the contact loop 1.3-2x faster than
     in random order; the paper's `packed` layer, whose tiles already come nearly in
-    order of x, 1.14x per deposition step and 1.16x per impact step.
+    order of x, 1.14x per deposition step and 1.15x per impact step.
     """
     if BODY_ORDER == "made":
         return sp

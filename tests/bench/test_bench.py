@@ -80,7 +80,7 @@ def test_order_bench_makes_the_grains_in_order_of_x():
     for run in (made, x):
         assert [p["phase"] for p in run["prepare"]["phases"] + run["case"]["phases"]] == ["prepare", "impact"]
     # in_sweep_order: ids follow x at the end of the deposition and of the impact (the grains
-    # fell and were struck without leaving that order); makeCloud's own order does not
+    # fell and were struck without leaving that order); the packed layer's tile order does not
     for p in x["prepare"]["phases"] + x["case"]["phases"]:
         assert p["x_order"] > 0.95, p
     for p in made["prepare"]["phases"] + made["case"]["phases"]:

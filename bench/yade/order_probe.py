@@ -12,26 +12,22 @@ engine, contacts and the collider's pairs.
 """
 import json
 import math
+import os
 import random
 import sys
 import time
 
-from yade import pack
+# under `yade -x` __file__ is the launcher's; the code object knows this file's path
+HERE = os.path.dirname(os.path.abspath(sys._getframe().f_code.co_filename))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "simulations", "scripts"))
+import yade_common as yc  # noqa: E402  (the impact layer's tiling, as `packed` makes it)
 
 order, out = sys.argv[1], sys.argv[6]
 LX, LY, H = (float(a) for a in sys.argv[2:5])
 steps = int(sys.argv[5])
 R, SPREAD = 0.1, 0.25
-v_mean = 4.0 / 3.0 * math.pi * R ** 3 * (1.0 + SPREAD ** 2)
-side = (4000 * v_mean / 0.25) ** (1.0 / 3.0)
-sp = pack.randomPeriPack(radius=R, initSize=Vector3(side, side, side), rRelFuzz=SPREAD, seed=1, noPrint=True)
-size = sp.cellSize
-cell = pack.SpherePack()
-for c, r in sp:
-    cell.add(Vector3(*(c[i] % size[i] for i in range(3))), r)
-cell.cellSize = size
-cell.cellFill(Vector3(LX, LY, H + 2 * R))
-grains = [(c, r) for c, r in cell if r <= c[0] <= LX - r and r <= c[1] <= LY - r and r <= c[2] <= H]
+packing, _ = yc.tiled_packing(4000, R, SPREAD, 1, (LX, LY, H), 0.75)
+grains = list(packing)
 
 
 def morton(c):

@@ -209,43 +209,18 @@ def layer_mass_estimate():
 
 # ------------------------------------------------------------ deposition
 
-def periodic_packing(n_cell):
-    """'packed' deposition, step 1: a random dense packing of about n_cell
-    grains in a periodic cube, made by YADE's own pack.randomPeriPack (a
-    loose periodic cloud compressed isotropically with PeriIsoCompressor, at
-    a friction of 0.1 rad, in a scene of its own). A periodic packing tiles
-    space without seams, so it can be repeated over a layer of any extent
-    (SpherePack.cellFill). Its porosity, 0.38-0.39, is the paper's (1605
-    kg/m³ is 0.383 for grains of 2600 kg/m³)."""
-    side = (n_cell * layer_mass_estimate() / (1.0 - PACK_CLOUD_POROSITY)) ** (1.0 / 3.0)
-    t0 = time.time()
-    sp = pack.randomPeriPack(radius=R_MEAN, initSize=Vector3(side, side, side), rRelFuzz=SPREAD,
-                             seed=int(P["seed"]), noPrint=True)
-    size = sp.cellSize
-    vs = sum(4.0 / 3.0 * math.pi * r ** 3 for _, r in sp)
-    S.pack_porosity = 1.0 - vs / (size[0] * size[1] * size[2])
-    S.pack_cell_particles = len(sp)
-    S.pack_wall_s = time.time() - t0
-    wrapped = pack.SpherePack()   # centres into [0, size): cellFill repeats from the origin
-    for c, r in sp:
-        wrapped.add(Vector3(*(c[i] % size[i] for i in range(3))), r)
-    wrapped.cellSize = size
-    return wrapped
-
-
 def packed_layer():
-    """'packed' deposition, step 2: the periodic packing repeated over the
-    layer, keeping the grains that lie wholly inside the walls, up to
-    PACK_EXTRA_DEPTH x H: the grains next to the walls and the bottom,
-    where the cut left gaps, settle first; trim() then cuts the bed at H."""
+    """'packed' deposition, step 1: a random dense periodic packing repeated over the layer
+    (yade_common.tiled_packing), keeping the grains that lie wholly inside the walls, up
+    to PACK_EXTRA_DEPTH x H: the grains next to the walls and the bottom, where the cut
+    left gaps, settle first; trim() then cuts the bed at H. The periodic cell's porosity,
+    0.38-0.39, is the paper's (1605 kg/m³ is 0.383 for grains of 2600 kg/m³)."""
     n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / layer_mass_estimate()))
-    cell = periodic_packing(max(200, min(PACK_CELL_PARTICLES, n)))
-    top = H * PACK_EXTRA_DEPTH
-    cell.cellFill(Vector3(LX, LY, top + 2.0 * R_MEAN))
-    kept = pack.SpherePack()
-    for c, r in cell:
-        if r <= c[0] <= LX - r and r <= c[1] <= LY - r and r <= c[2] <= top:
-            kept.add(c, r)
+    kept, cell = yc.tiled_packing(max(200, min(PACK_CELL_PARTICLES, n)), R_MEAN, SPREAD, int(P["seed"]),
+                                  (LX, LY, H * PACK_EXTRA_DEPTH), PACK_CLOUD_POROSITY)
+    S.pack_porosity = cell["porosity"]
+    S.pack_cell_particles = cell["particles"]
+    S.pack_wall_s = cell["wall_s"]
     return kept
 
 

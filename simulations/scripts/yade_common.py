@@ -266,6 +266,39 @@ def in_sweep_order(sp):
     return out
 
 
+def tiled_packing(n_cell, radius, spread, seed, extent, cloud_porosity):
+    """A random dense packing of about n_cell grains in a periodic cube, repeated over a
+    box: (the grains wholly inside [0, lx] x [0, ly] x [0, top], where extent = (lx, ly,
+    top); the cell: its porosity, grain count and the wall time it took).
+
+    The cell is YADE's own pack.randomPeriPack (a loose periodic cloud of mean radius
+    `radius`, relative spread `spread`, filling its first cell to `cloud_porosity`,
+    compressed isotropically with PeriIsoCompressor at a friction of 0.1 rad, in a scene
+    of its own). A periodic packing tiles space without seams, so SpherePack.cellFill
+    can repeat it over a box of any extent; the grains come out tile after tile along x.
+    """
+    v_mean = 4.0 / 3.0 * math.pi * radius ** 3 * (1.0 + spread ** 2)
+    side = (n_cell * v_mean / (1.0 - cloud_porosity)) ** (1.0 / 3.0)
+    t0 = time.time()
+    sp = pack.randomPeriPack(radius=radius, initSize=Vector3(side, side, side), rRelFuzz=spread,
+                             seed=seed, noPrint=True)
+    size = sp.cellSize
+    vs = sum(4.0 / 3.0 * math.pi * r ** 3 for _, r in sp)
+    cell = {"porosity": 1.0 - vs / (size[0] * size[1] * size[2]), "particles": len(sp),
+            "wall_s": time.time() - t0}
+    wrapped = pack.SpherePack()   # centres into [0, size): cellFill repeats from the origin
+    for c, r in sp:
+        wrapped.add(Vector3(*(c[i] % size[i] for i in range(3))), r)
+    wrapped.cellSize = size
+    lx, ly, top = extent
+    wrapped.cellFill(Vector3(lx, ly, top + 2.0 * radius))
+    kept = pack.SpherePack()
+    for c, r in wrapped:
+        if r <= c[0] <= lx - r and r <= c[1] <= ly - r and r <= c[2] <= top:
+            kept.add(c, r)
+    return kept, cell
+
+
 def _plain(v):
     return tuple(float(x) for x in v) if isinstance(v, Vector3) else v
 

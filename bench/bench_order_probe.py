@@ -4,7 +4,8 @@
         --out bench/results/order_probe_paper.json
 
 Runs bench/yade/order_probe.py in YADE once per order, one after the other (so the runs do
-not share the memory bus), `--repeat` rounds. No deposition and no case: the packing is
+not share the memory bus), `--repeat` rounds; with `--threads 1 2` each order once on one
+OpenMP thread and once on two, one after the other (what a second core gives one scene). No deposition and no case: the packing is
 made in seconds, so this isolates what the order of the bodies in memory costs the contact
 loop, where bench_order measures the real preparation and case.
 """
@@ -31,18 +32,26 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--orders", nargs="*", choices=ORDERS, default=list(ORDERS))
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--threads", type=int, nargs="*", default=[1],
+                    help="OpenMP threads per run; each order runs with each count in turn")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         lines = Path(tmp) / "probe.jsonl"
+        packing = Path(tmp) / "packing.txt"   # made by the first run, read by the others
         for _ in range(args.repeat):
             for order in args.orders:
-                subprocess.run(["yade", "-n", "-j", "1", "-x", str(PROBE), order,
-                                *(str(v) for v in args.layer), str(args.steps), str(lines)],
-                               env=child_env(1), check=True, capture_output=True)
+                for n in args.threads:
+                    subprocess.run(["yade", "-n", "-j", str(n), "-x", str(PROBE), order,
+                                    *(str(v) for v in args.layer), str(args.steps), str(lines), str(packing)],
+                                   env=child_env(n), check=True, capture_output=True)
         rows = [json.loads(t) for t in lines.read_text().splitlines()]
+    runs = [(o, n) for o in args.orders for n in args.threads]
     result = {"layer_size_m": args.layer, "steps": args.steps, "rows": rows,
               "ms_per_step": {o: sorted(r["ms_per_step"] for r in rows if r["order"] == o) for o in args.orders}}
+    if args.threads != [1]:
+        result["ms_per_step_by_threads"] = {
+            f"{o} x{n}": sorted(r["ms_per_step"] for r in rows if (r["order"], r["threads"]) == (o, n)) for o, n in runs}
     record(result, args.out)
     return result
 

@@ -1,12 +1,14 @@
 """Body order probe, run inside YADE (bench/README.md, "Body order"):
 
-    yade -n -j 1 -x bench/yade/order_probe.py ORDER LX LY H STEPS OUT.jsonl
+    yade -n -j 1 -x bench/yade/order_probe.py ORDER LX LY H STEPS OUT.jsonl [PACKING]
 
 The same dense packing (YADE's randomPeriPack, about 4000 grains, tiled over LX x LY x H
 m), its grains made in ORDER: `random` (shuffled, as makeCloud makes a cloud), `tile`
 (cellFill's order), `x` (sorted by x, as the scripts make them) or `morton` (a Z-order
 curve over cells of one diameter). Radii 0.1 % larger, so that the packing starts in
-contact; gravity, friction and rolling stiffness on, damping 0.7. After 5 steps, times
+contact (PACKING: a file to keep the packing in, or to read it from: every run of one
+benchmark then times the same grains); gravity, friction and rolling stiffness on,
+damping 0.7. After 5 steps, times
 STEPS steps with O.timingEnabled and appends one JSON line to OUT: ms per step and per
 engine, contacts and the collider's pairs.
 """
@@ -21,12 +23,23 @@ import time
 HERE = os.path.dirname(os.path.abspath(sys._getframe().f_code.co_filename))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "simulations", "scripts"))
 import yade_common as yc  # noqa: E402  (the impact layer's tiling, as `packed` makes it)
+from yade import pack  # noqa: E402
 
 order, out = sys.argv[1], sys.argv[6]
 LX, LY, H = (float(a) for a in sys.argv[2:5])
 steps = int(sys.argv[5])
 R, SPREAD = 0.1, 0.25
-packing, _ = yc.tiled_packing(4000, R, SPREAD, 1, (LX, LY, H), 0.75)
+cache = sys.argv[7] if len(sys.argv) > 7 else None
+# randomPeriPack on two threads makes another packing than on one: the first run keeps
+# its packing in the file, and every run reads it back from there (as text: the same
+# rounding for all)
+if not cache or not os.path.exists(cache):
+    packing, _ = yc.tiled_packing(4000, R, SPREAD, 1, (LX, LY, H), 0.75)
+    if cache:
+        packing.save(cache)
+if cache:
+    packing = pack.SpherePack()
+    packing.load(cache)
 grains = list(packing)
 
 
@@ -72,7 +85,7 @@ base = [e.execTime for e in O.engines]
 t0 = time.time()
 O.run(steps, True)
 wall = time.time() - t0
-res = {"order": order, "grains": len(grains), "contacts": O.interactions.countReal(),
+res = {"order": order, "threads": O.numThreads, "grains": len(grains), "contacts": O.interactions.countReal(),
        "pairs": len(O.interactions), "steps": steps, "ms_per_step": 1e3 * wall / steps,
        "ms_per_step_by_engine": {type(e).__name__: (e.execTime - b) * 1e-6 / steps
                                  for e, b in zip(O.engines, base)}}

@@ -89,10 +89,12 @@ def test_order_bench_makes_the_grains_in_order_of_x():
 
 
 def test_order_probe_times_the_same_packing_in_each_order():
-    result = bench_order_probe.main(["--layer", "1.5", "1.5", "0.8", "--steps", "3", "--orders", "random", "x"])
-    random_order, x_order = result["rows"]
-    assert (random_order["order"], x_order["order"]) == ("random", "x")
-    assert random_order["grains"] == x_order["grains"] > 50   # one packing, made in two orders
+    result = bench_order_probe.main(["--layer", "1.5", "1.5", "0.8", "--steps", "3", "--orders", "random", "x",
+                                     "--threads", "1", "2"])
+    random_order, random_2, x_order, x_2 = result["rows"]
+    assert [(r["order"], r["threads"]) for r in result["rows"]] == [("random", 1), ("random", 2), ("x", 1), ("x", 2)]
+    assert random_order["grains"] == x_order["grains"] == x_2["grains"] > 50   # one packing, made in two orders
+    assert set(result["ms_per_step_by_threads"]) == {"random x1", "random x2", "x x1", "x x2"}
     for row in result["rows"]:
         assert row["contacts"] > 0 and row["ms_per_step"] > 0
         assert set(row["ms_per_step_by_engine"]) >= {"InteractionLoop", "NewtonIntegrator"}

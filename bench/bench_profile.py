@@ -4,7 +4,9 @@
         --cases beta_r=0 beta_r=0.2 --out bench/results/profile_impact_paper.json
 
 Runs the kind's script directly (no service): one preparation, then each case from it, one
-after the other, or two at a time with --side-by-side (as the two default workers run them).
+after the other, or two at a time with --side-by-side (as the two default workers run them),
+or each case twice at the same time with --compare-env NAME=VALUE: as the scripts are and
+with one of their benchmark switches set (GRAINLAB_IMPACT_COLLIDER=yade, ...).
 The scripts write `O.timingEnabled` figures when GRAINLAB_TIMING names a file
 (yade_common.PhaseTiming); this reads them back and reports, per phase, ms per step,
 particle-steps per second and each engine's share of the phase's wall time. "other" is what
@@ -80,6 +82,21 @@ def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: 
     return out
 
 
+def compare_env(kind: str, params: dict, work: Path, specimen: Path, name: str, case: str,
+                assignment: str) -> dict:
+    """One case run twice at the same time, as the scripts are and with one environment
+    variable set: both timings, and per phase the ratio of ms per step (with / as is)."""
+    env = parse_assignments([assignment])
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        plain = pool.submit(timed, kind, params, work, "run", specimen, name)
+        other = pool.submit(timed, kind, params, work, "run", specimen, name + "-env",
+                            {k: str(v) for k, v in env.items()})
+        plain, other = plain.result(), other.result()
+    ratio = {a["phase"]: round(b["ms_per_step"] / a["ms_per_step"], 3)
+             for a, b in zip(plain["phases"], other["phases"]) if a["phase"] == b["phase"]}
+    return {"case": case, "as_is": plain, "with_env": other, "ms_per_step_ratio": ratio}
+
+
 def case_arguments(description: str | None) -> argparse.ArgumentParser:
     """The options that say what to run: the kind, its size and length, other parameters."""
     ap = argparse.ArgumentParser(description=description, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -108,6 +125,10 @@ def main(argv: list[str] | None = None) -> dict:
                     help="one case per argument, on top of the base (default: the base alone); "
                          "an argument may hold several assignments: 'beta_r=0 damping=0.1'")
     ap.add_argument("--side-by-side", action="store_true", help="run the cases two at a time")
+    ap.add_argument("--compare-env", metavar="NAME=VALUE",
+                    help="run each case twice at the same time from the same specimen, as the scripts "
+                         "are and with this environment variable set (one of the scripts' benchmark "
+                         "switches), and report the ratios per phase")
     ap.add_argument("--specimen", type=Path, help="reuse this prepared specimen or layer file (no preparation)")
     ap.add_argument("--keep", type=Path, help="keep the prepared specimen or layer at this path")
     ap.add_argument("--out", type=Path, default=None)
@@ -123,10 +144,15 @@ def main(argv: list[str] | None = None) -> dict:
         if specimen is None:
             specimen = args.keep or work / "specimen.yade.gz"
             result["prepare"] = timed(args.kind, base, work, "prepare", specimen, "prepare")
-        with ThreadPoolExecutor(max_workers=2 if args.side_by_side else 1) as pool:
-            futures = [pool.submit(timed, args.kind, p, work, "run", specimen, f"case{i}")
-                       for i, (_, p) in enumerate(cases)]
-            result["cases"] = [dict(f.result(), case=c) for (c, _), f in zip(cases, futures)]
+        if args.compare_env:
+            result["compare_env"] = args.compare_env
+            result["cases"] = [compare_env(args.kind, p, work, specimen, f"case{i}", c, args.compare_env)
+                               for i, (c, p) in enumerate(cases)]
+        else:
+            with ThreadPoolExecutor(max_workers=2 if args.side_by_side else 1) as pool:
+                futures = [pool.submit(timed, args.kind, p, work, "run", specimen, f"case{i}")
+                           for i, (_, p) in enumerate(cases)]
+                result["cases"] = [dict(f.result(), case=c) for (c, _), f in zip(cases, futures)]
     record(result, args.out)
     return result
 

@@ -113,6 +113,16 @@ FINE_DT_S = 0.1
 #   parameter fine_time_step_factor) x the stable one: YADE counts sliding as slip x
 #   final shear force, which misses ½|F_trial - F|²/ks per step, a first-order error in
 #   dt that is large while grains slide at metres per second (IMPACT.md, "Energy")
+IMPACT_VERLET_FRAC = 0.1
+#   during the impact the collider enlarges every grain's bounds by this x the smallest
+#   grain radius, the same for all (InsertionSortCollider.verletDist, targetInterv 0).
+#   YADE's default (0.5, each grain's bounds fitted to its speed over 100 steps, down to a
+#   tenth of that for a grain at rest) sorts again whenever a grain at rest starts moving,
+#   which the impact's wave does all the time, and its larger bounds of moving grains make
+#   more pairs for the contact loop to test (bench/README.md, "The collider during an
+#   impact"). It only decides when the collider sorts: the contacts are the same.
+IMPACT_COLLIDER = os.environ.get("GRAINLAB_IMPACT_COLLIDER", "fixed")
+#   "yade": YADE's default collider during the impact, for bench_profile --compare-env
 
 TRACE = bool(os.environ.get("GRAINLAB_TRACE"))
 t_start = time.time()
@@ -656,6 +666,10 @@ def start_impact():
         for I in O.interactions.withBody(w):
             if I.isReal and I.phys.kr == 0.0:
                 I.phys.kr = 1e-30
+    if IMPACT_COLLIDER != "yade":
+        collider = find_engine(InsertionSortCollider)
+        collider.verletDist = -IMPACT_VERLET_FRAC   # x the smallest radius, at the next sort
+        collider.targetInterv = 0
     newton = find_engine(NewtonIntegrator)
     newton.damping = float(P["damping"])
     newton.gravity = Vector3(0, 0, -G)

@@ -76,6 +76,9 @@ class PhaseTiming:
                 "renewals": RENEWALS["count"] - self.renewals0["count"],
                 "renewal_wall_s": RENEWALS["wall_s"] - self.renewals0["wall_s"],
                 "x_order": x_order()}
+        colliders = [e for e in O.engines if isinstance(e, InsertionSortCollider)]
+        if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
+            line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")

@@ -56,7 +56,7 @@ def summarise(line: dict) -> dict:
         calls[name] = calls.get(name, 0) + e["count"]
     engines["renewals"] = line.get("renewal_wall_s", 0.0)
     engines["other"] = max(0.0, wall - sum(engines.values()))
-    row = {"phase": line["phase"], "particles": n, "interactions": line["interactions"],
+    row = {"phase": line["phase"], "threads": line.get("threads"), "particles": n, "interactions": line["interactions"],
             "steps": line["iterations"], "wall_s": round(wall, 2),
             "ms_per_step": round(1e3 * wall / steps, 3),
             "particle_steps_per_s": round(n * steps / wall) if wall > 0 else None,
@@ -70,9 +70,9 @@ def summarise(line: dict) -> dict:
 
 
 def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: str,
-          env: dict[str, str] | None = None) -> dict:
+          env: dict[str, str] | None = None, threads: int = 1) -> dict:
     tf = work / f"timing-{name}.jsonl"
-    run = run_direct(kind, params, work, mode=mode, specimen=specimen,
+    run = run_direct(kind, params, work, mode=mode, specimen=specimen, threads=threads,
                      env={**(env or {}), "GRAINLAB_TIMING": str(tf)})
     phases = [summarise(json.loads(t)) for t in tf.read_text().splitlines()]
     out = {"name": name, "wall_s": round(run["wall_s"], 2), "phases": phases}
@@ -131,6 +131,7 @@ def main(argv: list[str] | None = None) -> dict:
                          "switches), and report the ratios per phase")
     ap.add_argument("--specimen", type=Path, help="reuse this prepared specimen or layer file (no preparation)")
     ap.add_argument("--keep", type=Path, help="keep the prepared specimen or layer at this path")
+    ap.add_argument("--prepare-threads", type=int, default=1, help="OpenMP threads of the preparation")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -143,7 +144,8 @@ def main(argv: list[str] | None = None) -> dict:
         specimen = args.specimen
         if specimen is None:
             specimen = args.keep or work / "specimen.yade.gz"
-            result["prepare"] = timed(args.kind, base, work, "prepare", specimen, "prepare")
+            result["prepare"] = timed(args.kind, base, work, "prepare", specimen, "prepare",
+                                      threads=args.prepare_threads)
         if args.compare_env:
             result["compare_env"] = args.compare_env
             result["cases"] = [compare_env(args.kind, p, work, specimen, f"case{i}", c, args.compare_env)

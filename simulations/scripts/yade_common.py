@@ -71,7 +71,7 @@ class PhaseTiming:
             rows.append({"engine": name, "label": e.label, "time_s": (e.execTime - t0) * 1e-9,
                          "count": e.execCount - n0})
         line = {"phase": self.phase, "wall_s": time.time() - self.wall0,
-                "iterations": O.iter - self.iter0, "bodies": len(O.bodies),
+                "iterations": O.iter - self.iter0, "bodies": len(O.bodies), "threads": O.numThreads,
                 "interactions": O.interactions.countReal(), "engines": rows,
                 "renewals": RENEWALS["count"] - self.renewals0["count"],
                 "renewal_wall_s": RENEWALS["wall_s"] - self.renewals0["wall_s"],

@@ -13,7 +13,6 @@ STEPS steps with O.timingEnabled and appends one JSON line to OUT: ms per step a
 engine, contacts and the collider's pairs.
 """
 import json
-import math
 import os
 import random
 import sys
@@ -54,17 +53,16 @@ def morton(c):
 if order == "random":
     random.Random(1).shuffle(grains)
 elif order == "x":
-    grains.sort(key=lambda g: g[0][0])
+    grains = list(yc.in_sweep_order(packing))   # as the scripts make their grains
 elif order == "morton":
     grains.sort(key=lambda g: morton(g[0]))
 elif order != "tile":
     raise SystemExit("ORDER must be random, tile, x or morton, got %r" % order)
 
 O.reset()
-wm = CohFrictMat(young=1e8, poisson=0.3, density=0, frictionAngle=0, isCohesive=False, momentRotationLaw=False,
-                 alphaKr=0, alphaKtw=0, etaRoll=-1, etaTwist=-1)
-gm = CohFrictMat(young=1e8, poisson=0.3, density=2600, frictionAngle=math.radians(45), isCohesive=False,
-                 momentRotationLaw=True, alphaKr=0.02, alphaKtw=0, etaRoll=-1, etaTwist=-1)
+law = {"normal_modulus_mpa": 100.0, "stiffness_ratio": 0.3, "particle_density_kg_m3": 2600.0}
+wm = yc.wall_material(law)
+gm = yc.grain_material(law, 45.0, alpha_kr=0.02)
 O.materials.append(wm)
 O.materials.append(gm)
 O.bodies.append(utils.box((LX / 2, LY / 2, -2 * R), (LX / 2 + 4 * R, LY / 2 + 4 * R, 2 * R), fixed=True, material=wm))

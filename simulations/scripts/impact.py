@@ -212,11 +212,6 @@ def wall_material():
         alphaKr=1e-12, alphaKtw=0.0, etaRoll=-1.0, etaTwist=-1.0, label="grainlab_walls")
 
 
-def layer_mass_estimate():
-    """Mean particle volume of the uniform radius distribution."""
-    return 4.0 / 3.0 * math.pi * R_MEAN ** 3 * (1.0 + SPREAD ** 2)
-
-
 # ------------------------------------------------------------ deposition
 
 def packed_layer():
@@ -225,7 +220,7 @@ def packed_layer():
     to PACK_EXTRA_DEPTH x H: the grains next to the walls and the bottom, where the cut
     left gaps, settle first; trim() then cuts the bed at H. The periodic cell's porosity,
     0.38-0.39, is the paper's (1605 kg/m³ is 0.383 for grains of 2600 kg/m³)."""
-    n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / layer_mass_estimate()))
+    n = int(round(LX * LY * H * (1.0 - POROSITY_GUESS) / yc.mean_grain_volume(R_MEAN, SPREAD)))
     kept, cell = yc.tiled_packing(max(200, min(PACK_CELL_PARTICLES, n)), R_MEAN, SPREAD, int(P["seed"]),
                                   (LX, LY, H * PACK_EXTRA_DEPTH), PACK_CLOUD_POROSITY)
     S.pack_porosity = cell["porosity"]
@@ -247,7 +242,7 @@ def build_scene():
     gm = yc.grain_material(P, friction, 0.0, label="grainlab_grains_deposition")
     O.materials.append(gm)
 
-    v_mean = layer_mass_estimate()
+    v_mean = yc.mean_grain_volume(R_MEAN, SPREAD)
     if packed is not None:
         sp, h0, cloud_porosity = packed, H * PACK_EXTRA_DEPTH, S.pack_porosity
     else:

@@ -269,6 +269,11 @@ def in_sweep_order(sp):
     return out
 
 
+def mean_grain_volume(radius, spread):
+    """Mean grain volume when radii are uniform in radius x [1 - spread, 1 + spread]."""
+    return 4.0 / 3.0 * math.pi * radius ** 3 * (1.0 + spread ** 2)
+
+
 def tiled_packing(n_cell, radius, spread, seed, extent, cloud_porosity):
     """A random dense packing of about n_cell grains in a periodic cube, repeated over a
     box: (the grains wholly inside [0, lx] x [0, ly] x [0, top], where extent = (lx, ly,
@@ -280,8 +285,7 @@ def tiled_packing(n_cell, radius, spread, seed, extent, cloud_porosity):
     of its own). A periodic packing tiles space without seams, so SpherePack.cellFill
     can repeat it over a box of any extent; the grains come out tile after tile along x.
     """
-    v_mean = 4.0 / 3.0 * math.pi * radius ** 3 * (1.0 + spread ** 2)
-    side = (n_cell * v_mean / (1.0 - cloud_porosity)) ** (1.0 / 3.0)
+    side = (n_cell * mean_grain_volume(radius, spread) / (1.0 - cloud_porosity)) ** (1.0 / 3.0)
     t0 = time.time()
     sp = pack.randomPeriPack(radius=radius, initSize=Vector3(side, side, side), rRelFuzz=spread,
                              seed=seed, noPrint=True)

@@ -34,14 +34,15 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def split_assignment(item: str) -> tuple[str, str]:
+    key, sep, value = item.partition("=")
+    if not sep:
+        raise SystemExit(f"expected name=value, got {item!r}")
+    return key, value
+
+
 def parse_assignments(items: list[str]) -> dict[str, Any]:
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"expected name=value, got {item!r}")
-        out[key] = parse_value(value)
-    return out
+    return {key: parse_value(value) for key, value in map(split_assignment, items)}
 
 
 def summarise(line: dict) -> dict:
@@ -86,11 +87,10 @@ def compare_env(kind: str, params: dict, work: Path, specimen: Path, name: str, 
                 assignment: str) -> dict:
     """One case run twice at the same time, as the scripts are and with one environment
     variable set: both timings, and per phase the ratio of ms per step (with / as is)."""
-    env = parse_assignments([assignment])
+    variable, value = split_assignment(assignment)   # the text as given: no JSON parsing
     with ThreadPoolExecutor(max_workers=2) as pool:
         plain = pool.submit(timed, kind, params, work, "run", specimen, name)
-        other = pool.submit(timed, kind, params, work, "run", specimen, name + "-env",
-                            {k: str(v) for k, v in env.items()})
+        other = pool.submit(timed, kind, params, work, "run", specimen, name + "-env", {variable: value})
         plain, other = plain.result(), other.result()
     ratio = {a["phase"]: round(b["ms_per_step"] / a["ms_per_step"], 3)
              for a, b in zip(plain["phases"], other["phases"]) if a["phase"] == b["phase"]}

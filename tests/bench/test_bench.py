@@ -108,7 +108,7 @@ def test_order_probe_times_the_same_packing_in_each_order():
                                      "--threads", "1", "2"])
     random_order, random_2, x_order, x_2 = result["rows"]
     assert [(r["order"], r["threads"]) for r in result["rows"]] == [("random", 1), ("random", 2), ("x", 1), ("x", 2)]
-    assert random_order["grains"] == x_order["grains"] == x_2["grains"] > 50   # one packing, made in two orders
+    assert random_order["grains"] == random_2["grains"] == x_order["grains"] == x_2["grains"] > 50   # one packing
     assert set(result["ms_per_step_by_threads"]) == {"random x1", "random x2", "x x1", "x x2"}
     for row in result["rows"]:
         assert row["contacts"] > 0 and row["ms_per_step"] > 0

@@ -580,25 +580,39 @@ class ContactLedger:
     contacts that exist. The paper's rolling spring has no threshold: when a contact
     opens, the law erases it with its moment, and that energy is counted nowhere (Ē -25
     to -36 % without this ledger). Every CONTACT_PASS_S of simulated time one pass over
-    the interactions keeps a reference to each contact's physics object, keyed by (id1,
-    id2, iterMadeReal), so that a contact that opened and closed again between two passes
-    counts as a new one. A key seen at the previous pass and absent now is a contact that
-    opened. YADE drops an opening contact's physics without touching it again, so the
-    reference still holds the moment of the contact's last step: its ½|M|²/kr goes to
-    ``lost_bending``. Only a contact that both starts and ends between two passes is
-    missed.
+    the interactions notes each contact by (id1, id2, iterMadeReal), so that a contact that
+    opened and closed again between two passes counts as a new one, and keeps a reference
+    to the physics object of each contact it sees for the first time. A key seen at the
+    previous pass and absent now is a contact that opened. YADE drops an opening contact's
+    physics without touching it again, so the reference still holds the moment of the
+    contact's last step: its ½|M|²/kr goes to ``lost_bending``. Only a contact that both
+    starts and ends between two passes is missed.
+
+    The keys are packed into one integer and the physics fetched for new contacts only:
+    a pass then costs a fraction of one that builds a dict of tuples and physics wrappers
+    for every contact (bench/README.md, "The contact ledger").
 
     Shear and normal energy are not counted here. Fn goes to 0 as a contact opens and
     Fs <= tan(φ) Fn follows it down, and YADE's shearDissip already counts that
     release as the contact slides. Counting their last-seen energy again
     over-counts: measured +26 % of E(0) on the test layer.
     """
-    prev = {}
+    keys = set()      # the contacts at the last pass, as packed keys
+    phys = {}         # key -> the contact's physics object, kept from its first pass
     lost_bending = 0.0
     opened = 0
+    made = 0
     passes = 0
     wall = 0.0
     bending = False
+    ID_BITS = 21      # a key packs two body ids of this many bits: checked in start()
+
+    @classmethod
+    def start(cls, n_bodies):
+        if n_bodies >= 1 << cls.ID_BITS:
+            raise RuntimeError("the contact ledger packs body ids in %d bits: %d bodies"
+                               % (cls.ID_BITS, n_bodies))
+        cls.bending = float(P["beta_r"]) > 0.0   # as strain_energy() counts it
 
     @classmethod
     def run_pass(cls):
@@ -606,14 +620,20 @@ class ContactLedger:
         if not cls.bending:
             cls.passes += 1
             return
-        cur = {(I.id1, I.id2, I.iterMadeReal): I.phys for I in O.interactions}
-        prev = cls.prev
-        for k in prev.keys() - cur.keys():
-            ph = prev[k]
+        b = cls.ID_BITS
+        mask = (1 << b) - 1
+        cur = {(I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2 for I in O.interactions}
+        phys = cls.phys
+        for k in cls.keys - cur:
+            ph = phys.pop(k)
             if ph.kr > 0:
                 cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
                 cls.opened += 1
-        cls.prev = cur
+        new = cur - cls.keys
+        for k in new:
+            phys[k] = O.interactions[(k >> b) & mask, k & mask].phys
+        cls.made += len(new)
+        cls.keys = cur
         cls.passes += 1
         cls.wall += time.time() - t0
 
@@ -678,7 +698,7 @@ def start_impact():
             e.dead = False   # (O.engines is never reassigned once the scene exists)
     set_fine_dt(FINE_DT_FACTOR < 1.0 and FINE_DT_S > 0.0)
     R.law = find_engine(InteractionLoop).lawDispatcher.functors[0]
-    ContactLedger.bending = float(P["beta_r"]) > 0.0   # as strain_energy() counts it
+    ContactLedger.start(len(O.bodies))
     O.trackEnergy = True
     O.energy.clear()
     R.t0 = O.time
@@ -949,6 +969,7 @@ def analyse(a, layer):
         "final_damping_dissipation": float(a["damping_dissipation"][-1]),
         "final_contact_opening_bending_loss": float(a["contact_opening_bending_loss"][-1]),
         "contacts_opened": int(ContactLedger.opened),
+        "contacts_made": int(ContactLedger.made),
         "contact_ledger_pass_interval_s": CONTACT_PASS_S,
         "fine_time_step_factor": FINE_DT_FACTOR,
         "fine_time_step_duration_s": FINE_DT_S,

@@ -84,13 +84,14 @@ def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: 
 
 
 def compare_env(kind: str, params: dict, work: Path, specimen: Path, name: str, case: str,
-                assignment: str) -> dict:
+                assignment: str, threads: int = 1) -> dict:
     """One case run twice at the same time, as the scripts are and with one environment
     variable set: both timings, and per phase the ratio of ms per step (with / as is)."""
     variable, value = split_assignment(assignment)   # the text as given: no JSON parsing
     with ThreadPoolExecutor(max_workers=2) as pool:
-        plain = pool.submit(timed, kind, params, work, "run", specimen, name)
-        other = pool.submit(timed, kind, params, work, "run", specimen, name + "-env", {variable: value})
+        plain = pool.submit(timed, kind, params, work, "run", specimen, name, threads=threads)
+        other = pool.submit(timed, kind, params, work, "run", specimen, name + "-env", {variable: value},
+                            threads=threads)
         plain, other = plain.result(), other.result()
     ratio = {a["phase"]: round(b["ms_per_step"] / a["ms_per_step"], 3)
              for a, b in zip(plain["phases"], other["phases"]) if a["phase"] == b["phase"]}
@@ -132,6 +133,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--specimen", type=Path, help="reuse this prepared specimen or layer file (no preparation)")
     ap.add_argument("--keep", type=Path, help="keep the prepared specimen or layer at this path")
     ap.add_argument("--prepare-threads", type=int, default=1, help="OpenMP threads of the preparation")
+    ap.add_argument("--run-threads", type=int, default=1, help="OpenMP threads of each case")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -148,11 +150,13 @@ def main(argv: list[str] | None = None) -> dict:
                                       threads=args.prepare_threads)
         if args.compare_env:
             result["compare_env"] = args.compare_env
-            result["cases"] = [compare_env(args.kind, p, work, specimen, f"case{i}", c, args.compare_env)
+            result["cases"] = [compare_env(args.kind, p, work, specimen, f"case{i}", c, args.compare_env,
+                                           args.run_threads)
                                for i, (c, p) in enumerate(cases)]
         else:
             with ThreadPoolExecutor(max_workers=2 if args.side_by_side else 1) as pool:
-                futures = [pool.submit(timed, args.kind, p, work, "run", specimen, f"case{i}")
+                futures = [pool.submit(timed, args.kind, p, work, "run", specimen, f"case{i}",
+                                       threads=args.run_threads)
                            for i, (_, p) in enumerate(cases)]
                 result["cases"] = [dict(f.result(), case=c) for (c, _), f in zip(cases, futures)]
     record(result, args.out)

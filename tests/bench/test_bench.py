@@ -91,7 +91,7 @@ def test_order_bench_makes_the_grains_in_order_of_x():
 def test_profile_compares_a_case_with_a_benchmark_switch_side_by_side():
     result = bench_profile.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.005",
                                  "--cases", "beta_r=0.2", "--compare-env", "GRAINLAB_IMPACT_COLLIDER=yade",
-                                 "--prepare-threads", "2"])
+                                 "--prepare-threads", "2", "--run-threads", "2"])
     assert [p["threads"] for p in result["prepare"]["phases"]] == [2]   # as YADE's O.numThreads says
     (case,) = result["cases"]
     (fixed,), (yade,) = case["as_is"]["phases"], case["with_env"]["phases"]
@@ -100,7 +100,7 @@ def test_profile_compares_a_case_with_a_benchmark_switch_side_by_side():
     assert fixed["collider"]["targetInterv"] == 0 and yade["collider"]["targetInterv"] == 100
     assert 0 < fixed["collider"]["verletDist"] < yade["collider"]["verletDist"]
     assert fixed["steps"] > 0 and yade["steps"] > 0 and case["ms_per_step_ratio"]["impact"] > 0
-    assert fixed["threads"] == yade["threads"] == 1
+    assert fixed["threads"] == yade["threads"] == 2
 
 
 def test_order_probe_times_the_same_packing_in_each_order():

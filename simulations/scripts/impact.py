@@ -621,18 +621,20 @@ class ContactLedger:
             cls.passes += 1
             return
         b = cls.ID_BITS
-        mask = (1 << b) - 1
-        cur = {(I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2 for I in O.interactions}
-        phys = cls.phys
-        for k in cls.keys - cur:
+        before, phys = cls.keys, cls.phys
+        cur = set()
+        add = cur.add
+        for I in O.interactions:
+            k = (I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2
+            add(k)
+            if k not in before:
+                phys[k] = I.phys
+                cls.made += 1
+        for k in before - cur:
             ph = phys.pop(k)
             if ph.kr > 0:
                 cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
                 cls.opened += 1
-        new = cur - cls.keys
-        for k in new:
-            phys[k] = O.interactions[(k >> b) & mask, k & mask].phys
-        cls.made += len(new)
         cls.keys = cur
         cls.passes += 1
         cls.wall += time.time() - t0

@@ -26,6 +26,10 @@ class Settings(BaseSettings):
     environment: str = Field("development", description="'production' refuses the default token.")
     yade_command: str = Field("yade", description="The YADE launcher run in the child process.")
     yade_threads: int = Field(1, ge=1, le=64, description="OpenMP threads per YADE child.")
+    prepare_threads: int | None = Field(None, ge=1, le=64, description=(
+        "OpenMP threads of a specimen or layer preparation; unset means yade_threads. A study's cases "
+        "wait for their preparation, so on a machine that runs one study at a time 2 pays for large "
+        "layers (1.47x for the paper's, bench/README.md); beside other cases it slows them all."))
     case_time_limit_s: float = Field(6 * 3600, gt=0, description="A case's child is killed after this long.")
     max_cases_per_study: int = Field(1000, ge=1)
     max_body_bytes: int = Field(1_000_000, ge=1024)

@@ -34,13 +34,21 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def child_threads(settings, mode: str) -> int:
+    """OpenMP threads of a YADE child: ``prepare_threads`` for a preparation when set."""
+    if mode == "prepare" and settings.prepare_threads:
+        return settings.prepare_threads
+    return settings.yade_threads
+
+
 def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, out_dir: Path,
             on_tick) -> ChildOutcome:
     settings = get_settings()
     kind = get_kind(kind_name)
+    threads = child_threads(settings, mode)
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir)
-    argv = command(kind=kind, job_path=job, threads=settings.yade_threads, launcher=settings.yade_command)
-    return run_child([*isolation_prefix(), *argv], env=child_env(settings.yade_threads), log_path=out_dir / "yade.log",
+    argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
+    return run_child([*isolation_prefix(), *argv], env=child_env(threads), log_path=out_dir / "yade.log",
                      time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
 
 

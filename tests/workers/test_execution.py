@@ -140,3 +140,27 @@ def test_priority_orders_cases_across_studies(stack):
         def starts(study):
             return [c.get(f"/api/cases/{x['id']}").json()["attempts"][0]["started_at"] for x in study["cases"]]
         assert max(starts(high)) < min(starts(low))
+
+
+def test_a_preparation_can_have_threads_of_its_own(tmp_path, redis_url):
+    # GRAINLAB_PREPARE_THREADS: a study's cases wait for their preparation, which may then use
+    # both cores; the cases keep GRAINLAB_YADE_THREADS (1). A launcher that notes its threads
+    # and runs the real YADE shows what each child got.
+    calls = tmp_path / "calls"
+    launcher = tmp_path / "yade-noting"
+    launcher.write_text("#!/bin/sh\nfor job; do :; done\n"   # the last argument: the job file
+                        f"mode=$(grep -o '\"mode\": *\"[a-z]*\"' \"$job\" | tr -d ' \"')\n"
+                        f'echo "$OMP_NUM_THREADS $mode $*" >> {calls}\nexec yade "$@"\n')
+    launcher.chmod(0o755)
+    stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(launcher),
+                                                          "GRAINLAB_PREPARE_THREADS": "2"}).start()
+    try:
+        study = submit(stack, {"n_particles": 300, "axial_strain_max": 0.005})
+        assert stack.wait_study(study["id"], timeout=180)["state"] == "done"
+    finally:
+        stack.stop_all()
+    threads = {}
+    for line in calls.read_text().splitlines():
+        omp, mode, *argv = line.split()
+        threads[mode] = (int(omp), int(argv[argv.index("-j") + 1]))
+    assert threads == {"mode:prepare": (2, 2), "mode:run": (1, 1)}

@@ -35,7 +35,7 @@ def studies(n: int, strain: float, rate_check: bool) -> list[dict]:
     return out
 
 
-def _rows(client: Client, study_ids: list[int]) -> list[dict]:
+def case_rows(client: Client, study_ids: list[int]) -> list[dict]:
     rows = []
     for sid in study_ids:
         for case in client.cases(sid):
@@ -124,10 +124,11 @@ def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
     return claims
 
 
-def report(rows: list[dict], out: Path, n: int, wall_s: float) -> Path:
+def report(rows: list[dict], out: Path, n: int, wall_s: float, how: str = "") -> Path:
     pngs = _plot(rows, out)
+    how = how or f"`make validate-triaxial N={n}`"
     lines = [f"# Triaxial validation at {n} particles", "",
-             f"Run through the service (`make validate-triaxial N={n}`) in {wall_s / 60:.1f} min of wall time.",
+             f"Run through the service ({how}) in {wall_s / 60:.1f} min of wall time.",
              "", "## Against the paper's claims", "", "| claim | measured | holds |", "| --- | --- | --- |"]
     lines += [f"| {c} | {m} | {'yes' if ok else '**no**'} |" for c, m, ok in _claims(rows)]
     lines += ["", "## Cases", "",
@@ -170,7 +171,7 @@ def main(argv: list[str] | None = None) -> Path:
                                for spec in studies(args.particles, args.strain, args.rate_check)]
         if not args.studies:
             client.follow(ids)
-        rows = _rows(client, ids)
+        rows = case_rows(client, ids)
     path = report(rows, out, args.particles, args.wall_s or time.perf_counter() - t0)
     print(f"report: {path}")
     return path

@@ -2,11 +2,12 @@
 prepares 3 specimens, against the same 6 cases run directly, each preparing its own.
 
     .venv/bin/python -m bench.bench_sharing --particles 2000
-    .venv/bin/python -m bench.bench_sharing --particles 10000 --strain 0.2 --parallel 2 --out F
+    .venv/bin/python -m bench.bench_sharing --particles 10000 --strain 0.2 --workers 2 --parallel 2 --out F
 
-The service runs first (its default two workers × one thread), then the direct cases. Each direct
-case is one YADE child that prepares its own specimen and shears it; ``--parallel 2`` runs two at
-a time, one per core, as the service's two workers do, so that both sides share the machine alike.
+The service runs first (``--workers 2``: two workers × one thread, as ``bin/stack`` starts it on two
+cores), then the direct cases. Each direct case is one YADE child that prepares its own specimen
+and shears it; ``--parallel 2`` runs two at a time, one per core, as two workers do, so that both
+sides share the machine alike.
 Reported: the service's wall time, the direct cases' sum (one by one, the time a user running them
 by hand pays) and their wall time two at a time (sharing alone, at equal parallelism). The JSON is
 written after each part, so a long run that is stopped keeps what it measured.
@@ -41,9 +42,11 @@ def _round(x: float | None) -> float | None:
     return None if x is None else round(x, 1)
 
 
-def service_part(base: dict, work: Path, report_dir: Path | None) -> dict:
+def service_part(base: dict, work: Path, workers: int, report_dir: Path | None) -> dict:
     stack = start_stack(work)
     try:
+        for i in range(1, workers):  # the service's default is one worker per core (bin/stack)
+            stack.start_worker(f"worker{i + 1}")
         spec = {"name": "bench-sharing", "kind": "triaxial", "base": base, "rerun": True,
                 "sweep": {"grid": {"confining_pressure_kpa": PRESSURES, "beta_r": BETAS}}}
         final, wall = submit_and_wait(stack, spec, timeout=6 * 3600)
@@ -60,10 +63,10 @@ def service_part(base: dict, work: Path, report_dir: Path | None) -> dict:
         stack.stop_all()
     # an attempt spans the case on its worker: waiting for or preparing its specimen, then the shear
     rows = [{"point": x["point"], "specimen": x["specimen"][:12] if x["specimen"] else None,
-             "attempt_s": [_span_s(a) for a in x["attempts"]],
+             "attempt_s": [_span_s(a) for a in x["attempts"]], "worker": [a["worker"] for a in x["attempts"]],
              "shear_steps": x["summary"].get("shear_iterations"),
              "shear_s": _round(x["summary"].get("shear_wall_time_s")), "state": x["state"]} for x in cases]
-    return {"state": final["state"], "wall_s": round(wall, 1), "cases": rows,
+    return {"state": final["state"], "wall_s": round(wall, 1), "cases": rows, "workers": workers,
             "specimens_prepared": len({x["specimen"] for x in cases})}
 
 
@@ -91,6 +94,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", type=int, default=2000)
     ap.add_argument("--strain", type=float, default=0.1, help="axial_strain_max of each case")
+    ap.add_argument("--workers", type=int, default=1, choices=[1, 2], help="the service's workers, one thread each")
     ap.add_argument("--parallel", type=int, default=1, choices=[1, 2],
                     help="direct cases run this many at a time (default 1: strictly one by one)")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
@@ -101,9 +105,9 @@ def main(argv: list[str] | None = None) -> dict:
     result: dict = {"particles": args.particles, "axial_strain_max": args.strain, "cases": 6}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        service = service_part(base, work, args.report)
+        service = service_part(base, work, args.workers, args.report)
         result.update(state=service["state"], specimens_prepared=service["specimens_prepared"],
-                      shared_service_s=service["wall_s"], service_cases=service["cases"])
+                      shared_service_s=service["wall_s"], service_workers=args.workers, service_cases=service["cases"])
         record(result, args.out)
 
         def save(rows: list[dict]) -> None:

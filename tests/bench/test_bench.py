@@ -14,7 +14,7 @@ pytestmark = pytest.mark.slow
 
 def test_sharing_prepares_one_specimen_per_pressure(tmp_path, redis_url):
     out = tmp_path / "sharing.json"
-    result = bench_sharing.main(["--particles", "300", "--strain", "0.01", "--parallel", "2", "--out", str(out),
+    result = bench_sharing.main(["--particles", "300", "--strain", "0.01", "--workers", "2", "--parallel", "2", "--out", str(out),
                                  "--report", str(tmp_path / "report")])
     assert result["state"] == "done" and result["specimens_prepared"] == 3
     assert json.loads(out.read_text())["speedup"] > 0

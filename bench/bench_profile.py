@@ -79,7 +79,8 @@ def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: 
     out = {"name": name, "wall_s": round(run["wall_s"], 2), "phases": phases}
     if mode == "run":   # the case's summary values, to see what a parameter changes besides the time
         attrs = run["meta"].get("attrs", {})
-        out["summary"] = {k: attrs[k] for k in get_kind(kind).summary if k in attrs}
+        extra = ("impact_iterations", "shear_iterations", "time_step_s", "end_time", "projectile_at_rest")
+        out["summary"] = {k: attrs[k] for k in [*get_kind(kind).summary, *extra] if k in attrs}
     return out
 
 

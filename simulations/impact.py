@@ -81,12 +81,13 @@ class ImpactParams(MaterialParams):
                                      description="Largest time between two records.",
                                      json_schema_extra=unit("s", "Δt_rec"))
     fine_time_step_factor: float = Field(
-        0.25, ge=0.05, le=1.0,
+        0.12, ge=0.05, le=1.0,
         description="Time step during the first 0.1 s after release, as a fraction of the stable "
-                    "one. YADE counts friction work as slip × final shear force, an error first "
-                    "order in the time step, large while the grains slide fast: on the test layer "
-                    "the energy balance Ē reached −2.2 % at 0.25 and −7.6 % at 1 (IMPACT.md). 1 "
-                    "takes about 1.6× fewer steps for a 0.5 s case.",
+                    "one (YADE's stiffness-based stepper, at most the P-wave step). YADE counts "
+                    "friction work as slip × final shear force, an error first order in the time "
+                    "step, large while the grains slide fast: the energy balance Ē stayed within "
+                    "about 4 % at a fine step of 0.046 ms and reached 6-8 % at 0.1 ms (IMPACT.md). "
+                    "1 takes about 2.5× fewer steps for a 0.5 s case (bench/README.md).",
         json_schema_extra=unit("1"))
 
     @model_validator(mode="after")

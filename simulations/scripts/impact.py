@@ -70,7 +70,7 @@ DEFAULTS = {
     "layer_size_m": [20.0, 20.0, 3.89], "projectile_radius_m": 0.5,
     "impact_velocity_m_s": 20.0, "projectile_density_kg_m3": 2600.0, "duration_s": 0.5,
     "deposition_method": "accelerated", "deposition_damping": 0.7,
-    "record_interval_s": 5e-4, "fine_time_step_factor": 0.25,
+    "record_interval_s": 5e-4, "fine_time_step_factor": 0.12,
 }
 
 G = 9.81
@@ -97,7 +97,14 @@ REST_BOTTOM_TOL = 0.01       # ... and |F_bot - weight| / weight below this
 REST_SPEED_FRAC = 0.01       # ... and rms speed below this x sqrt(g d_mean)
 DEPOSITION_MAX_TIME_S = 60.0  # simulated; beyond it the layer is kept with a warning
 SAFETY_DT = 0.8              # GlobalStiffnessTimeStepper safety coefficient
-MAX_DT_PWAVE = 0.5           # dt never above this x PWaveTimeStep
+MAX_DT_PWAVE = 0.5           # deposition: dt never above this x PWaveTimeStep
+IMPACT_MAX_DT_PWAVE = float(os.environ.get("GRAINLAB_IMPACT_MAX_DT_PWAVE", "1.0"))
+#   the cap during the impact: there the stepper decides, never above the P-wave step
+#   (nor record_interval_s). On the dense layer the stepper gives about 1.1 x the P-wave
+#   step, on shallow test layers after the impact up to 2 x (grains with few contacts).
+#   The deposition's 0.5 had held the impact at 0.45 of the stable step: the same case
+#   took 1.36x the steps for the same peaks within 0.4 % (bench/README.md, "The impact's
+#   time step"). GRAINLAB_IMPACT_MAX_DT_PWAVE=0.5: the old cap, a benchmark switch
 CONTACT_GAP_FRAC = 0.01      # projectile released this x mean radius above the grains
 REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ...
 REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)
@@ -565,7 +572,9 @@ class R:
     at_rest = False
     e_total0 = None
     f_bot_static = None
-    record_every = 1
+    last_record = None     # O.time of the last record
+    record_interval = None  # record_interval_s, a hair larger against rounding
+    stepper = None
     n_records = 0
     next_pass = 0.0
     fine = False
@@ -693,11 +702,16 @@ def start_impact():
     stepper = find_engine(GlobalStiffnessTimeStepper)
     stepper.active = True
     stepper.timeStepUpdateInterval = 20
+    stepper.maxDt = min(IMPACT_MAX_DT_PWAVE * utils.PWaveTimeStep(), float(P["record_interval_s"]))
+    R.stepper = stepper
+    R.record_interval = float(P["record_interval_s"]) * (1.0 + 1e-9)
     R.max_dt = float(stepper.maxDt)
     R.safety = float(stepper.timestepSafetyCoefficient)
-    for e in O.engines:
+    for e in O.engines:   # (O.engines is never reassigned once the scene exists)
         if isinstance(e, PyRunner) and e.command == "grainlab_impulse()":
-            e.dead = False   # (O.engines is never reassigned once the scene exists)
+            e.dead = False   # every step: impulse, contact ledger, fine phase, records
+        if isinstance(e, PyRunner) and e.command == "grainlab_tick()":
+            e.dead = True    # the deposition's checks; the records now follow simulated time
     set_fine_dt(FINE_DT_FACTOR < 1.0 and FINE_DT_S > 0.0)
     R.law = find_engine(InteractionLoop).lawDispatcher.functors[0]
     ContactLedger.start(len(O.bodies))
@@ -716,19 +730,17 @@ def start_impact():
 
 
 def set_fine_dt(on):
-    """Time step FINE_DT_FACTOR x the stable one (on) or the stable one (off); the
-    records keep their spacing (<= record_interval_s) in both."""
+    """Time step FINE_DT_FACTOR x the stable one (on) or the stable one (off), at once:
+    the stepper otherwise lets dt grow by at most 5 % per update (every 20 steps), and
+    climbing back from a quarter took about 570 steps at the end of the fine phase."""
     f = FINE_DT_FACTOR if on else 1.0
     stepper = find_engine(GlobalStiffnessTimeStepper)
     stepper.timestepSafetyCoefficient = R.safety * f
     stepper.maxDt = R.max_dt * f
+    stepper.previousDt = stepper.maxDt   # its next update applies min(stable x f, cap) in full
     if on:
         O.dt = min(float(O.dt), R.max_dt) * f
     R.fine = bool(on)
-    R.record_every = max(1, int(math.floor(float(P["record_interval_s"]) / (R.max_dt * f) + 1e-9)))
-    for e in O.engines:
-        if isinstance(e, PyRunner) and e.command == "grainlab_tick()":
-            e.iterPeriod = R.record_every
 
 
 def strain_energy():
@@ -773,11 +785,19 @@ def impulse_tick():
         R.next_pass = O.time + CONTACT_PASS_S
     if R.fine and O.time - R.t0 >= FINE_DT_S:
         set_fine_dt(False)
+    # a record whenever waiting one more step could leave more than record_interval_s
+    # since the last: at most that far apart, whatever the stepper does with dt (its next
+    # update sets at most min(maxDt, 1.05 previousDt))
+    st = R.stepper
+    dt_next = max(O.dt, min(st.maxDt, 1.05 * st.previousDt))
+    if R.last_record is not None and O.time + dt_next - R.last_record > R.record_interval:
+        impact_tick()
 
 
 def record():
     b = O.bodies[R.pid]
     t = O.time - R.t0
+    R.last_record = O.time
     fz = float(O.forces.f(R.pid)[2])
     vz = float(b.state.vel[2])
     z = float(b.state.pos[2])

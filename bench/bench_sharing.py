@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from datetime import datetime
 from pathlib import Path
@@ -61,7 +62,7 @@ def service_part(base: dict, work: Path, workers: int, report_dir: Path | None) 
                                                             "the Fig 3 study alone")
     finally:
         stack.stop_all()
-    # an attempt spans the case on its worker: waiting for or preparing its specimen, then the shear
+    # an attempt spans the case on its worker: its shear (a case is queued once its specimen is ready)
     rows = [{"point": x["point"], "specimen": x["specimen"][:12] if x["specimen"] else None,
              "attempt_s": [_span_s(a) for a in x["attempts"]], "worker": [a["worker"] for a in x["attempts"]],
              "shear_steps": x["summary"].get("shear_iterations"),
@@ -73,14 +74,16 @@ def service_part(base: dict, work: Path, workers: int, report_dir: Path | None) 
 def direct_part(base: dict, work: Path, parallel: int, save) -> dict:
     points = [{"confining_pressure_kpa": p, "beta_r": b} for p in PRESSURES for b in BETAS]
     rows: list[dict] = []
+    lock = threading.Lock()
 
     def one(point: dict) -> dict:
         r = run_direct("triaxial", {**base, **point}, work)
         attrs = r["meta"].get("attrs", {})
         row = {"point": point, "wall_s": round(r["wall_s"], 1), "shear_steps": attrs.get("shear_iterations"),
                "shear_s": _round(attrs.get("shear_wall_time_s"))}
-        rows.append(row)
-        save(rows)  # each finished case, in the order they finish
+        with lock:   # the two threads' cases, in the order they finish, saved as each one does
+            rows.append(row)
+            save(rows)
         return row
 
     t0 = perf_counter()

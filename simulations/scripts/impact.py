@@ -102,9 +102,10 @@ IMPACT_MAX_DT_PWAVE = float(os.environ.get("GRAINLAB_IMPACT_MAX_DT_PWAVE", "1.0"
 #   the cap during the impact: there the stepper decides, never above the P-wave step
 #   (nor record_interval_s). On the dense layer the stepper gives about 1.1 x the P-wave
 #   step, on shallow test layers after the impact up to 2 x (grains with few contacts).
-#   The deposition's 0.5 had held the impact at 0.45 of the stable step: the same case
-#   took 1.36x the steps for the same peaks within 0.4 % (bench/README.md, "The impact's
-#   time step"). GRAINLAB_IMPACT_MAX_DT_PWAVE=0.5: the old cap, a benchmark switch
+#   The deposition's 0.5 had held the impact at 0.45 of the stable step: with it (and the
+#   fine phase at 0.25) the same case took 1.29-1.33x the steps for peaks within 0.2 %
+#   (bench/README.md, "The impact's time step"). GRAINLAB_IMPACT_MAX_DT_PWAVE=0.5: the
+#   old cap, a benchmark switch
 CONTACT_GAP_FRAC = 0.01      # projectile released this x mean radius above the grains
 REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ...
 REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)

@@ -14,15 +14,16 @@ pytestmark = pytest.mark.slow
 
 def test_sharing_prepares_one_specimen_per_pressure(tmp_path, redis_url):
     out = tmp_path / "sharing.json"
-    result = bench_sharing.main(["--particles", "300", "--strain", "0.01", "--workers", "2", "--parallel", "2", "--out", str(out),
-                                 "--report", str(tmp_path / "report")])
+    report = tmp_path / "report"
+    result = bench_sharing.main(["--particles", "300", "--strain", "0.01", "--workers", "2", "--parallel", "2",
+                                 "--out", str(out), "--report", str(report)])
     assert result["state"] == "done" and result["specimens_prepared"] == 3
     assert json.loads(out.read_text())["speedup"] > 0
     # every case measured on both sides; two at a time, the direct wall time is below the cases' sum
     assert len(result["direct_cases"]) == len(result["service_cases"]) == 6
     assert all(c["shear_steps"] > 0 for c in result["direct_cases"] + result["service_cases"])
     assert result["direct_wall_s"] < result["unshared_direct_s"]
-    assert (tmp_path / "report" / "fig3.png").exists() and "| claim |" in (tmp_path / "report" / "README.md").read_text()
+    assert (report / "fig3.png").exists() and "| claim |" in (report / "README.md").read_text()
 
 
 def test_overhead_and_bookkeeping_run(redis_url):

@@ -82,13 +82,18 @@ class ImpactParams(MaterialParams):
                                      json_schema_extra=unit("s", "Δt_rec"))
     fine_time_step_factor: float = Field(
         0.12, ge=0.05, le=1.0,
-        description="Time step during the first 0.1 s after release, as a fraction of the stable "
+        description="Time step during the first fine_phase_s after release, as a fraction of the stable "
                     "one (YADE's stiffness-based stepper, at most the P-wave step). YADE counts "
                     "friction work as slip × final shear force, an error first order in the time "
                     "step, large while the grains slide fast: the energy balance Ē stayed within "
                     "about 4 % at a fine step of 0.046 ms and reached 6-8 % at 0.1 ms (IMPACT.md). "
                     "1 takes about 2.5× fewer steps for a 0.5 s case (bench/README.md).",
         json_schema_extra=unit("1"))
+    fine_phase_s: float = Field(
+        0.1, ge=0.0, le=1.0,
+        description="How long after release the fine time step (fine_time_step_factor) lasts; "
+                    "0: none.",
+        json_schema_extra=unit("s"))
 
     @model_validator(mode="after")
     def _fits(self) -> "ImpactParams":

@@ -70,7 +70,7 @@ DEFAULTS = {
     "layer_size_m": [20.0, 20.0, 3.89], "projectile_radius_m": 0.5,
     "impact_velocity_m_s": 20.0, "projectile_density_kg_m3": 2600.0, "duration_s": 0.5,
     "deposition_method": "accelerated", "deposition_damping": 0.7,
-    "record_interval_s": 5e-4, "fine_time_step_factor": 0.12,
+    "record_interval_s": 5e-4, "fine_time_step_factor": 0.12, "fine_phase_s": 0.1,
 }
 
 G = 9.81
@@ -97,7 +97,13 @@ REST_BOTTOM_TOL = 0.01       # ... and |F_bot - weight| / weight below this
 REST_SPEED_FRAC = 0.01       # ... and rms speed below this x sqrt(g d_mean)
 DEPOSITION_MAX_TIME_S = 60.0  # simulated; beyond it the layer is kept with a warning
 SAFETY_DT = 0.8              # GlobalStiffnessTimeStepper safety coefficient
-MAX_DT_PWAVE = 0.5           # deposition: dt never above this x PWaveTimeStep
+MAX_DT_PWAVE = {"packed": 1.0, "accelerated": 0.5, "plain": 0.5}
+#   deposition: the stepper decides, dt never above this x PWaveTimeStep. `packed` starts
+#   dense and falls little: at 1 (until 2026-12-13 0.5) the same density and rest in 1.76x
+#   fewer steps on an 8 x 8 x 3.89 m layer (bench/README.md, "The deposition's time
+#   step"). The falling clouds keep 0.5: grains meet at up to 20 m/s under 10 g, several
+#   % of a radius per step at the P-wave step. GRAINLAB_DEPOSITION_MAX_DT_PWAVE sets it
+#   for all three, a benchmark switch
 IMPACT_MAX_DT_PWAVE = float(os.environ.get("GRAINLAB_IMPACT_MAX_DT_PWAVE", "1.0"))
 #   the cap during the impact: there the stepper decides, never above the P-wave step
 #   (nor record_interval_s). On the dense layer the stepper gives about 1.1 x the P-wave
@@ -116,11 +122,6 @@ CONTACT_PASS_S = 1.5e-3
 #   simulated time (about 8 normal steps); a pass costs about as much as 2-3 time steps
 #   (Python, about 1 us per contact). It only misses contacts that start and end between
 #   two passes: Ē was the same at 0.5 ms (bench/README.md, "Where a case's time goes")
-FINE_DT_S = 0.1
-#   during the first FINE_DT_S after release the time step is FINE_DT_FACTOR (the
-#   parameter fine_time_step_factor) x the stable one: YADE counts sliding as slip x
-#   final shear force, which misses ½|F_trial - F|²/ks per step, a first-order error in
-#   dt that is large while grains slide at metres per second (IMPACT.md, "Energy")
 IMPACT_VERLET_FRAC = 0.1
 #   during the impact the collider enlarges every grain's bounds by this x the smallest
 #   grain radius, the same for all (InsertionSortCollider.verletDist, targetInterv 0).
@@ -151,6 +152,11 @@ P = dict(DEFAULTS)
 P.update({k: v for k, v in job["params"].items() if v is not None})
 MODE = job["mode"]
 FINE_DT_FACTOR = float(P["fine_time_step_factor"])
+FINE_DT_S = float(P["fine_phase_s"])
+#   during the first FINE_DT_S after release the time step is FINE_DT_FACTOR x the stable
+#   one: YADE counts sliding as slip x final shear force, which misses ½|F_trial - F|²/ks
+#   per step, a first-order error in dt that is large while grains slide at metres per
+#   second (IMPACT.md, "Energy")
 OUT = job["output_dir"]
 SPECIMEN = job.get("specimen_path")
 os.makedirs(OUT, exist_ok=True)
@@ -285,14 +291,19 @@ def build_scene():
     S.sphere_ids = list(yc.in_sweep_order(sp).toSimulation(material=gm))
     factor = ACCEL_GRAVITY_FACTOR if P["deposition_method"] == "accelerated" else 1.0
     O.engines = engines(gravity=factor * G, damping=float(P["deposition_damping"]))
-    O.dt = MAX_DT_PWAVE * utils.PWaveTimeStep()
+    O.dt = deposition_max_dt_pwave() * utils.PWaveTimeStep()
     S.stage = "fall"
     S.stage_t0 = O.time
     S.gravity_factor = factor
 
 
+def deposition_max_dt_pwave():
+    cap = os.environ.get("GRAINLAB_DEPOSITION_MAX_DT_PWAVE")
+    return float(cap) if cap else MAX_DT_PWAVE[P["deposition_method"]]
+
+
 def engines(gravity, damping):
-    pwave = utils.PWaveTimeStep()
+    max_dt = utils.PWaveTimeStep() * deposition_max_dt_pwave()
     return [
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()], label="collider"),
@@ -303,7 +314,7 @@ def engines(gravity, damping):
                 always_use_moment_law=True, useIncrementalForm=True, label="law")]),
         GlobalStiffnessTimeStepper(active=True, timeStepUpdateInterval=50,
                                    timestepSafetyCoefficient=SAFETY_DT,
-                                   maxDt=MAX_DT_PWAVE * pwave, defaultDt=MAX_DT_PWAVE * pwave,
+                                   maxDt=max_dt, defaultDt=max_dt,
                                    label="stepper"),
         NewtonIntegrator(damping=damping, gravity=(0, 0, -gravity), label="newton"),
         PyRunner(iterPeriod=1, command="grainlab_impulse()", dead=True, label="grainlab_impulse"),

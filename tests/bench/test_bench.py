@@ -46,6 +46,9 @@ def test_deposition_and_impact_scaling_run(tmp_path):
     result = bench_deposition.main(["--layer", "2", "2", "0.9", "--methods", "accelerated", "packed"])
     assert [r["method"] for r in result["rows"]] == ["accelerated", "packed"]
     assert all(abs(r["bottom_force_over_weight"] - 1) < 0.01 for r in result["rows"])
+    capped = bench_deposition.main(["--layer", "2", "2", "0.9", "--methods", "packed", "--max-dt-pwave", "0.5", "1"])
+    assert [r["max_dt_pwave"] for r in capped["rows"]] == [0.5, 1.0]
+    assert all(abs(r["bottom_force_over_weight"] - 1) < 0.01 and r["steps"] > 0 for r in capped["rows"])
     rows = bench_scaling.main(["--kind", "impact", "--counts", "300", "--compare-load"])["rows"]
     assert rows[0]["steps"] > 0 and rows[0]["s_per_1000_steps"] > 0
     assert rows[0]["s_per_1000_steps_plain_load"] > 0 and rows[0]["plain_load_over_load_scene"] > 0

@@ -84,8 +84,11 @@ def work(tmp_path_factory):
 # the projectile's course depends on the grains it meets. Without rolling resistance it went
 # 1.04-2.1x as deep as with it on the layers of seeds 1-3, and which seed gave what changed
 # with the preparation's path (2.1 / 1.04 / 1.9x, then 1.04 / 1.40 / 1.80x once the contact
-# renewal became exact): three layers were too few for a mean, so five.
-OTHER_SEEDS = (2, 3, 4, 5)
+# renewal became exact): three layers were too few for a mean. Five were too few as well:
+# the mean ratio of the largest penetrations over seeds 1-5 and 6-10 was 1.64 and 1.32 with
+# the deposition's time step capped at half the P-wave step, 1.40 and 1.51 at the P-wave
+# step (2026-12-13), so ten.
+OTHER_SEEDS = tuple(range(2, 11))
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +97,7 @@ def jobs(work):
     that needs one: each seed's layer, then that layer's impact cases (futures)."""
     q = Jobs()
     cases = {1: {"v20_b02": params(), "v10_b02": params(impact_velocity_m_s=10.0),
-                 "v20_b0": params(beta_r=0.0)}}
+                 "v20_b0": params(beta_r=0.0), "v20_b02_fine02": params(fine_phase_s=0.02)}}
     for seed in OTHER_SEEDS:
         cases[seed] = {"v20_b02": params(seed=seed), "v20_b0": params(seed=seed, beta_r=0.0)}
     layers, runs = {}, {}
@@ -121,7 +124,12 @@ def layer(jobs):
 
 @pytest.fixture(scope="module")
 def runs(jobs):
-    return {name: f.result() for name, f in jobs["runs"][1].items()}
+    return {name: f.result() for name, f in jobs["runs"][1].items() if name != "v20_b02_fine02"}
+
+
+@pytest.fixture(scope="module")
+def short_fine(jobs):
+    return jobs["runs"][1]["v20_b02_fine02"].result()
 
 
 @pytest.fixture(scope="module")
@@ -190,6 +198,18 @@ def test_outputs_and_record_spacing(runs):
         assert out["attrs"]["final_penetration"] == pytest.approx(a["projectile_penetration"][-1])
 
 
+def test_fine_phase_length_is_a_parameter(runs, short_fine):
+    """fine_phase_s ends the fine time step sooner: the run is the same until then (the
+    peak force, at about 8 ms, to round-off), then takes fewer steps for the same 0.5 s."""
+    a, s = runs["v20_b02"]["attrs"], short_fine["attrs"]
+    assert (a["fine_time_step_duration_s"], s["fine_time_step_duration_s"]) == (0.1, 0.02)
+    assert s["time_of_max_projectile_force"] < 0.02
+    assert s["max_projectile_force"] == pytest.approx(a["max_projectile_force"], rel=1e-9)
+    # the fine step is 0.12 of the stable one: 0.08 s less of it saves most of its steps
+    assert s["impact_iterations"] < 0.8 * a["impact_iterations"], (s["impact_iterations"], a["impact_iterations"])
+    assert np.max(np.diff(short_fine["arrays"]["time"])) <= 5e-4 + 1e-12
+
+
 def test_max_projectile_force_grows_with_velocity(runs):
     f20 = runs["v20_b02"]["attrs"]["max_projectile_force"]
     f10 = runs["v10_b02"]["attrs"]["max_projectile_force"]
@@ -203,9 +223,10 @@ def test_max_projectile_force_grows_with_velocity(runs):
 
 def test_rolling_resistance_reduces_penetration(pairs):
     # paper (Fig 5b, c): with rolling resistance the projectile rebounds (first impact
-    # 0.28 m); without it it keeps going down (0.77 m at rest). Measured on five packed
-    # test layers (seeds 1-5): 0.24 / 0.23 / 0.21 / 0.25 / 0.27 m then a rebound, against
-    # 0.25 / 0.32 / 0.37 / 0.46 / 0.39 m without rolling, with no rebound on any of them.
+    # 0.28 m); without it it keeps going down (0.77 m at rest). Measured on ten packed test
+    # layers (seeds 1-10, 2026-12-13): 0.20-0.27 m then a rebound on every one, against
+    # 0.21-0.58 m without rolling, with a rebound on 3 of them (2 of 10 with the
+    # deposition's old time step).
     def rebound(out):
         z = out["arrays"]["projectile_penetration"]
         return -float(np.min(z[int(np.argmax(z)):]))
@@ -225,10 +246,11 @@ def test_rolling_resistance_reduces_penetration(pairs):
     # without rolling: no rebound on most layers
     assert sum(sinks(o) for _, o in pairs) > len(pairs) / 2, [a["final_penetration"] for a in a0]
     # deeper without rolling: paper 0.77 vs 0.33 m (2.3x); never shallower by more than 5 %
-    # on any one layer, and 1.4x on the mean (measured 1.51x; 1.04-1.85x layer by layer)
+    # on any one layer, and 1.25x on the mean of the ten (measured 1.45x, and 1.48x with the
+    # deposition's old time step; the means of five layers gave 1.32-1.64x)
     for w, o in zip(aw, a0):
         assert o["max_penetration"] > 0.95 * w["max_penetration"], (o["max_penetration"], w["max_penetration"])
-    assert mean(a0, "max_penetration") > 1.4 * mean(aw, "max_penetration")
+    assert mean(a0, "max_penetration") > 1.25 * mean(aw, "max_penetration")
     assert mean(a0, "final_penetration") > mean(aw, "final_penetration") + 0.1
     # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %), and ΔF_bot too
     # (paper: 5537 vs 5736 kN, 3.5 %): on the mean of the layers, "not larger" within 2 %

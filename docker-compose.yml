@@ -19,6 +19,7 @@ services:
       GRAINLAB_DATABASE_URL: ${GRAINLAB_DATABASE_URL:-}
       GRAINLAB_API_TOKEN: ${GRAINLAB_API_TOKEN:-dev-token}
       GRAINLAB_YADE_THREADS: ${GRAINLAB_YADE_THREADS:-1}
+      GRAINLAB_PREPARE_THREADS: ${GRAINLAB_PREPARE_THREADS:-}
     volumes:
       - grainlab-data:/data
     ports:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,6 +40,12 @@ class Settings(BaseSettings):
     heartbeat_s: float = Field(5.0, gt=0)
     stale_after_s: float = Field(60.0, gt=0, description="An attempt without heartbeat this long is requeued.")
     max_infra_retries: int = Field(3, ge=0)
+
+    @field_validator("prepare_threads", mode="before")
+    @classmethod
+    def _empty_is_unset(cls, value: object) -> object:
+        # docker-compose passes GRAINLAB_PREPARE_THREADS through as "" when it is not set
+        return None if value == "" else value
 
     @property
     def sqlalchemy_url(self) -> str:

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
+
+from core.config import Settings
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,6 +29,24 @@ def test_compose_file_is_valid():
         assert any(":/data" in str(v) or (isinstance(v, dict) and v.get("target") == "/data")
                    for v in config["services"][service]["volumes"]), service
     assert config["volumes"]
+
+
+def test_compose_environment_is_one_the_service_accepts(monkeypatch):
+    """Unset variables reach the containers as "" (e.g. GRAINLAB_PREPARE_THREADS): Settings reads them as unset."""
+    tool = shutil.which("docker-compose")
+    if tool is None:
+        pytest.fail("docker-compose is missing; `make test` installs Debian's package")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GRAINLAB_")}
+    out = subprocess.run([tool, "-f", str(ROOT / "docker-compose.yml"), "config"], capture_output=True, text=True,
+                         cwd=ROOT, check=True, env=env)
+    worker_env = yaml.safe_load(out.stdout)["services"]["worker"]["environment"]
+    assert worker_env["GRAINLAB_PREPARE_THREADS"] in ("", None)
+    for name in [k for k in os.environ if k.startswith("GRAINLAB_")]:
+        monkeypatch.delenv(name)
+    for name, value in worker_env.items():
+        monkeypatch.setenv(name, "" if value is None else str(value))
+    settings = Settings()
+    assert settings.prepare_threads is None and settings.yade_threads == 1
 
 
 def test_dockerfile_uses_debian_12_and_yade_package():

@@ -1,11 +1,16 @@
 """Body order probe, run inside YADE (bench/README.md, "Body order"):
 
-    yade -n -j 1 -x bench/yade/order_probe.py ORDER LX LY H STEPS OUT.jsonl [PACKING]
+    yade -n -j 1 -x bench/yade/order_probe.py ORDER LX LY H STEPS OUT.jsonl [PACKING [CONTACTS]]
 
 The same dense packing (YADE's randomPeriPack, about 4000 grains, tiled over LX x LY x H
 m), its grains made in ORDER: `random` (shuffled, as makeCloud makes a cloud), `tile`
-(cellFill's order), `x` (sorted by x, as the scripts make them) or `morton` (a Z-order
-curve over cells of one diameter). Radii 0.1 % larger, so that the packing starts in
+(cellFill's order), `x` (sorted by x, as the scripts make them), `morton` (a Z-order
+curve over cells of one diameter) or `strip` (strips 4 m wide across y, one after the
+other, each in order of x: a strip's cross-section is the 4 m test layer's). CONTACTS
+`sorted`: after the first steps the contacts are made again by hand in order of their
+first body (utils.createInteraction), so that the contact loop walks them in the bodies'
+order instead of the collider's sweep along x; `collider` (default): as the collider made
+them. Radii 0.1 % larger, so that the packing starts in
 contact (PACKING: a file to keep the packing in, or to read it from: every run of one
 benchmark then times the same grains); gravity, friction and rolling stiffness on,
 damping 0.7. After 5 steps, times
@@ -29,6 +34,8 @@ LX, LY, H = (float(a) for a in sys.argv[2:5])
 steps = int(sys.argv[5])
 R, SPREAD = 0.1, 0.25
 cache = sys.argv[7] if len(sys.argv) > 7 else None
+contacts = sys.argv[8] if len(sys.argv) > 8 else "collider"
+STRIP_M = 4.0
 # randomPeriPack on two threads makes another packing than on one: the first run keeps
 # its packing in the file, and every run reads it back from there (as text: the same
 # rounding for all)
@@ -56,8 +63,12 @@ elif order == "x":
     grains = list(yc.in_sweep_order(packing))   # as the scripts make their grains
 elif order == "morton":
     grains.sort(key=lambda g: morton(g[0]))
+elif order == "strip":
+    grains.sort(key=lambda g: (int(g[0][1] / STRIP_M), g[0][0]))
 elif order != "tile":
-    raise SystemExit("ORDER must be random, tile, x or morton, got %r" % order)
+    raise SystemExit("ORDER must be random, tile, x, morton or strip, got %r" % order)
+if contacts not in ("collider", "sorted"):
+    raise SystemExit("CONTACTS must be collider or sorted, got %r" % contacts)
 
 O.reset()
 law = {"normal_modulus_mpa": 100.0, "stiffness_ratio": 0.3, "particle_density_kg_m3": 2600.0}
@@ -78,12 +89,19 @@ O.engines = [
 ]
 O.dt = 0.5 * utils.PWaveTimeStep()
 O.run(5, True)
+if contacts == "sorted":
+    pairs = sorted((min(i.id1, i.id2), max(i.id1, i.id2)) for i in O.interactions if i.isReal)
+    O.interactions.clear()   # the collider makes the other (potential) pairs again at the next step
+    for a, b in pairs:
+        utils.createInteraction(a, b)
+    O.run(1, True)
 O.timingEnabled = True
 base = [e.execTime for e in O.engines]
 t0 = time.time()
 O.run(steps, True)
 wall = time.time() - t0
-res = {"order": order, "threads": O.numThreads, "grains": len(grains), "contacts": O.interactions.countReal(),
+res = {"order": order, "contact_order": contacts, "threads": O.numThreads, "grains": len(grains),
+       "contacts": O.interactions.countReal(),
        "pairs": len(O.interactions), "steps": steps, "ms_per_step": 1e3 * wall / steps,
        "ms_per_step_by_engine": {type(e).__name__: (e.execTime - b) * 1e-6 / steps
                                  for e, b in zip(O.engines, base)}}

@@ -123,3 +123,13 @@ def test_order_probe_times_the_same_packing_in_each_order():
     for row in result["rows"]:
         assert row["contacts"] > 0 and row["ms_per_step"] > 0
         assert set(row["ms_per_step_by_engine"]) >= {"InteractionLoop", "NewtonIntegrator"}
+
+
+def test_order_probe_remakes_the_contacts_in_body_order():
+    result = bench_order_probe.main(["--layer", "1.5", "1.5", "0.8", "--steps", "3", "--orders", "strip",
+                                     "--contacts", "collider", "sorted"])
+    made, remade = result["rows"]
+    assert (made["contact_order"], remade["contact_order"]) == ("collider", "sorted")
+    # the same packing and contacts, only laid out again: the count is the collider's within 5 %
+    assert made["grains"] == remade["grains"] and abs(remade["contacts"] - made["contacts"]) <= 0.05 * made["contacts"]
+    assert set(result["ms_per_step_by_contacts"]) == {"strip collider", "strip sorted"}

@@ -15,14 +15,19 @@ from core.config import Settings
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_compose_file_is_valid():
+def compose_config(env: dict[str, str] | None = None) -> dict:
+    """`docker-compose config`: the file as the tool resolves it, variables substituted from env."""
     tool = shutil.which("docker-compose")
     if tool is None:
         pytest.fail("docker-compose is missing; `make test` installs Debian's package")
     out = subprocess.run([tool, "-f", str(ROOT / "docker-compose.yml"), "config"], capture_output=True, text=True,
-                         cwd=ROOT, check=False)
+                         cwd=ROOT, check=False, env=env)
     assert out.returncode == 0, out.stderr
-    config = yaml.safe_load(out.stdout)
+    return yaml.safe_load(out.stdout)
+
+
+def test_compose_file_is_valid():
+    config = compose_config()
     assert {"redis", "api", "worker"} <= set(config["services"])
     assert "ports" not in config["services"]["worker"]  # scalable: --scale worker=N needs no fixed port
     for service in ("api", "worker"):  # both see the same results volume
@@ -33,13 +38,8 @@ def test_compose_file_is_valid():
 
 def test_compose_environment_is_one_the_service_accepts(monkeypatch):
     """Unset variables reach the containers as "" (e.g. GRAINLAB_PREPARE_THREADS): Settings reads them as unset."""
-    tool = shutil.which("docker-compose")
-    if tool is None:
-        pytest.fail("docker-compose is missing; `make test` installs Debian's package")
     env = {k: v for k, v in os.environ.items() if not k.startswith("GRAINLAB_")}
-    out = subprocess.run([tool, "-f", str(ROOT / "docker-compose.yml"), "config"], capture_output=True, text=True,
-                         cwd=ROOT, check=True, env=env)
-    worker_env = yaml.safe_load(out.stdout)["services"]["worker"]["environment"]
+    worker_env = compose_config(env)["services"]["worker"]["environment"]
     assert worker_env["GRAINLAB_PREPARE_THREADS"] in ("", None)
     for name in [k for k in os.environ if k.startswith("GRAINLAB_")]:
         monkeypatch.delenv(name)

@@ -166,6 +166,8 @@ if P["rolling_law"] not in ("paper", "yade"):
 if P["deposition_method"] not in ("accelerated", "plain", "packed"):
     sys.stderr.write("deposition_method must be 'accelerated', 'plain' or 'packed'\n")
     sys.exit(yc.EXIT_BAD_INPUT)
+DEPOSITION_MAX_DT_PWAVE = float(os.environ.get("GRAINLAB_DEPOSITION_MAX_DT_PWAVE")
+                                or MAX_DT_PWAVE[P["deposition_method"]])
 
 LX, LY, H = [float(v) for v in P["layer_size_m"]]
 R_MEAN = float(P["mean_radius_m"])
@@ -291,19 +293,14 @@ def build_scene():
     S.sphere_ids = list(yc.in_sweep_order(sp).toSimulation(material=gm))
     factor = ACCEL_GRAVITY_FACTOR if P["deposition_method"] == "accelerated" else 1.0
     O.engines = engines(gravity=factor * G, damping=float(P["deposition_damping"]))
-    O.dt = deposition_max_dt_pwave() * utils.PWaveTimeStep()
+    O.dt = DEPOSITION_MAX_DT_PWAVE * utils.PWaveTimeStep()
     S.stage = "fall"
     S.stage_t0 = O.time
     S.gravity_factor = factor
 
 
-def deposition_max_dt_pwave():
-    cap = os.environ.get("GRAINLAB_DEPOSITION_MAX_DT_PWAVE")
-    return float(cap) if cap else MAX_DT_PWAVE[P["deposition_method"]]
-
-
 def engines(gravity, damping):
-    max_dt = utils.PWaveTimeStep() * deposition_max_dt_pwave()
+    max_dt = DEPOSITION_MAX_DT_PWAVE * utils.PWaveTimeStep()
     return [
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()], label="collider"),
@@ -746,7 +743,7 @@ def set_fine_dt(on):
     the stepper otherwise lets dt grow by at most 5 % per update (every 20 steps), and
     climbing back from a quarter took about 570 steps at the end of the fine phase."""
     f = FINE_DT_FACTOR if on else 1.0
-    stepper = find_engine(GlobalStiffnessTimeStepper)
+    stepper = R.stepper
     stepper.timestepSafetyCoefficient = R.safety * f
     stepper.maxDt = R.max_dt * f
     stepper.previousDt = stepper.maxDt   # its next update applies min(stable x f, cap) in full

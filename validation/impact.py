@@ -5,7 +5,8 @@
 Submits the Table 2 study (the four (R_b, V) tests × β_r ∈ {0, 0.2}, damping 0, one shared
 layer of the paper's particle size on ``--layer``), waits for it (``client.follow``) and writes
 into ``--out`` (default var/validation/impact-<N>, N the layer's particle count): Fig 5-style
-plots of test 3 (R_b = 0.5 m, V = 20 m/s), a Table 2-style table beside the paper's numbers,
+plots of test 3 (R_b = 0.5 m, V = 20 m/s; in a partial study without it, of the first finished
+test), a Table 2-style table beside the paper's numbers,
 the paper's claims with the measured values, the layer and the wall time.
 ``--study ID`` writes the report of a study already submitted (nothing is run).
 """
@@ -96,13 +97,23 @@ def _one(rows: list[dict], test: int, beta: float) -> dict | None:
 
 # ----------------------------------------------------------------------------------- plots
 
+def _figure_test(rows: list[dict]) -> int | None:
+    """The test the figures show: Fig 5's test 3, or in a partial study without it the first finished test."""
+    done = sorted({r["test"] for r in rows if r["state"] == "done"})
+    return 3 if 3 in done else (done[0] if done else None)
+
+
 def _plot(rows: list[dict], out: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sel = [(b, _one(rows, 3, b)) for b in BETAS]
+    test = _figure_test(rows)
+    if test is None:
+        return []
+    r_b, v0 = PAPER_TABLE2[test][:2]
+    sel = [(b, _one(rows, test, b)) for b in BETAS]
     sel = [(b, r) for b, r in sel if r is not None]
     names = []
 
@@ -118,7 +129,7 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
         ax.legend(fontsize=legend_size)
 
     def panel_per_case():
-        """A row of panels, one per β_r of test 3: the figure and [(axis, β_r, row)]."""
+        """A row of panels, one per β_r of the test: the figure and [(axis, β_r, row)]."""
         fig, axes = plt.subplots(1, len(sel), figsize=(6.5 * len(sel), 4.2), squeeze=False)
         return fig, [(ax, b, r) for ax, (b, r) in zip(axes.flat, sel)]
 
@@ -135,7 +146,8 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
             ds = r["ds"]
             ax.plot(ds["time"] * 1e3, ds[var] * scale, label=f"β_r = {b:g}", lw=1.1)
         dress(ax, ylabel, title)
-    fig.suptitle("Fig 5: R_b = 0.5 m, V_z0 = 20 m/s (test 3)")
+    fig.suptitle(f"Fig 5: R_b = {r_b:g} m, V_z0 = {v0:g} m/s (test {test})"
+                 + ("" if test == 3 else "; the paper's Fig 5 is test 3, which has not finished"))
     save(fig, "fig5.png")
 
     # bottom force against projectile force, first 150 ms
@@ -147,10 +159,10 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
         dfb = ds["bottom_force_z"].values - a["static_bottom_force"]
         ax.plot(t[keep], ds["projectile_force_z"].values[keep] / 1e3, label="F_boul")
         ax.plot(t[keep], dfb[keep] / 1e3, label="ΔF_bot")
-        dress(ax, "force [kN]", f"test 3, β_r = {b:g}: ΔF_bot lags F_boul by {a['bottom_force_lag'] * 1e3:.1f} ms")
+        dress(ax, "force [kN]", f"test {test}, β_r = {b:g}: ΔF_bot lags F_boul by {a['bottom_force_lag'] * 1e3:.1f} ms")
     save(fig, "bottom_force.png")
 
-    # where the energy goes (test 3)
+    # where the energy goes
     fig, cells = panel_per_case()
     terms = [("projectile_kinetic_energy", "projectile E_k"), ("layer_kinetic_energy", "layer E_k"),
              ("strain_energy", "strain"), ("friction_dissipation", "friction (shearDissip)"),
@@ -164,7 +176,7 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
         if "potential_energy" in ds:
             ax.plot(ds["time"] * 1e3, ds["potential_energy"] / 1e3, label="ΔE_pot since release", lw=1.1,
                     ls="--")
-        dress(ax, "energy [kJ]", f"test 3, β_r = {b:g}: energy terms", legend_size=7)
+        dress(ax, "energy [kJ]", f"test {test}, β_r = {b:g}: energy terms", legend_size=7)
     save(fig, "energy_terms.png")
     return names
 
@@ -212,9 +224,10 @@ def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
         depth = done[0]["params"]["layer_size_m"][2]
         claims.append((f"ΔF_bot starts rising later than F_boul (onsets at 5 % of the maxima; paper: 18 ms for "
                        f"3.89 m, i.e. 210 m/s; here {depth:g} m deep)",
-                       f"lag {min(lags) * 1e3:.1f}-{max(lags) * 1e3:.1f} ms (all cases); test 3: "
-                       f"{', '.join(f'{x * 1e3:.1f}' for x in lag3)} ms, {depth / np.mean(lag3):.0f} m/s; "
-                       f"the ΔF_bot peak is later than the F_boul peak in {sum(later)}/{len(later)} cases",
+                       f"lag {min(lags) * 1e3:.1f}-{max(lags) * 1e3:.1f} ms (all cases); "
+                       + (f"test 3: {', '.join(f'{x * 1e3:.1f}' for x in lag3)} ms, {depth / np.mean(lag3):.0f} m/s; "
+                          if lag3 else "")
+                       + f"the ΔF_bot peak is later than the F_boul peak in {sum(later)}/{len(later)} cases",
                        all(x > 0 for x in lags)))
     imp = [abs(r["attrs"]["impulse_balance_error_records"]) for r in done]
     if imp:
@@ -224,8 +237,9 @@ def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
     if eb:
         worst = max(eb, key=lambda x: x[2])
         claims.append(("Ē stays small over the whole run (Fig 5f); here: max |Ē| below 5 %",
-                       f"max |Ē| {worst[2]:.1%} (test {worst[0]}, β_r={worst[1]:g}); test 3: "
-                       + ", ".join(f"{t3[b]['attrs']['max_abs_energy_balance_error']:.1%}" for b in BETAS if t3[b]),
+                       f"max |Ē| {worst[2]:.1%} (test {worst[0]}, β_r={worst[1]:g})"
+                       + ("; test 3: " + ", ".join(f"{t3[b]['attrs']['max_abs_energy_balance_error']:.1%}"
+                                                   for b in BETAS if t3[b]) if any(t3.values()) else ""),
                        worst[2] < 0.05))
     rise = [t3[b]["attrs"]["time_of_max_projectile_force"] - t3[b]["attrs"]["first_contact_time"]
             for b in BETAS if t3[b]]
@@ -258,7 +272,7 @@ def report(rows: list[dict], out: Path, wall_s: float, study_id: int, url_cmd: s
     lines = [f"# Impact validation at {n} particles", "",
              f"Study {study_id}, run through the service (`{url_cmd}`) in **{wall_s / 60:.1f} min** of wall time "
              f"(submission to the last case; deposition {a0['layer_deposition_wall_time_s'] / 60:.1f} min of it), "
-             "on a shared 2-core machine, one worker, `yade -j 1`."
+             "on a 2-core machine."
              + (f" **Partial: {len(done)} of {len(rows)} cases finished when this report was written.**"
                 if len(done) < len(rows) else ""), "",
              "## Scale", "",
@@ -381,6 +395,9 @@ def main(argv: list[str] | None = None) -> Path:
         layer, duration, deposition = p0["layer_size_m"], p0["duration_s"], p0["deposition_method"]
     cmd = ("python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer)
            + f" --duration {duration:g} --deposition {deposition}")
+    if args.study is not None:   # submitted by other means (a study file, the dashboard): say how it was reported
+        cmd = f"python -m validation.impact --study {study_id}" + (
+            " --no-wait" if args.no_wait else "")
     path = report(rows, out, wall, study_id, cmd)
     print(f"report: {path}")
     return path

@@ -393,11 +393,11 @@ def main(argv: list[str] | None = None) -> Path:
     if rows:  # what the study ran (with --study it may differ from the command line)
         p0 = rows[0]["params"]
         layer, duration, deposition = p0["layer_size_m"], p0["duration_s"], p0["deposition_method"]
-    cmd = ("python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer)
-           + f" --duration {duration:g} --deposition {deposition}")
-    if args.study is not None:   # submitted by other means (a study file, the dashboard): say how it was reported
-        cmd = f"python -m validation.impact --study {study_id}" + (
-            " --no-wait" if args.no_wait else "")
+    if args.study is None:
+        cmd = ("python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer)
+               + f" --duration {duration:g} --deposition {deposition}")
+    else:   # submitted by other means (a study file, the dashboard): say how it was reported
+        cmd = f"python -m validation.impact --study {study_id}" + (" --no-wait" if args.no_wait else "")
     path = report(rows, out, wall, study_id, cmd)
     print(f"report: {path}")
     return path

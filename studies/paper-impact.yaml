@@ -17,12 +17,17 @@ base:
   duration_s: 1.0
   deposition_method: packed
 sweep:
+  # The cases with rolling resistance first: they are the longest (test 1 took 72 min
+  # with it, 39 min without, at 214,000 grains: the projectile rebounds, and each step
+  # costs more), and the two workers take the cases in this order. Run last, one of
+  # them kept one worker going alone for up to half an hour at the end (bench/README.md,
+  # "Full scale"). Test 3 (Fig 5) first in each half.
   cases:
-    - {projectile_radius_m: 0.5, impact_velocity_m_s: 10.0, beta_r: 0.0}
+    - {projectile_radius_m: 0.5, impact_velocity_m_s: 20.0, beta_r: 0.2}
     - {projectile_radius_m: 0.5, impact_velocity_m_s: 10.0, beta_r: 0.2}
-    - {projectile_radius_m: 0.7, impact_velocity_m_s: 10.0, beta_r: 0.0}
+    - {projectile_radius_m: 0.5, impact_velocity_m_s: 16.6, beta_r: 0.2}
     - {projectile_radius_m: 0.7, impact_velocity_m_s: 10.0, beta_r: 0.2}
     - {projectile_radius_m: 0.5, impact_velocity_m_s: 20.0, beta_r: 0.0}
-    - {projectile_radius_m: 0.5, impact_velocity_m_s: 20.0, beta_r: 0.2}
+    - {projectile_radius_m: 0.5, impact_velocity_m_s: 10.0, beta_r: 0.0}
     - {projectile_radius_m: 0.5, impact_velocity_m_s: 16.6, beta_r: 0.0}
-    - {projectile_radius_m: 0.5, impact_velocity_m_s: 16.6, beta_r: 0.2}
+    - {projectile_radius_m: 0.7, impact_velocity_m_s: 10.0, beta_r: 0.0}

@@ -47,7 +47,8 @@ def test_help_documents_exit_codes():
 
 
 @pytest.mark.parametrize("name,n_cases", [("demo-triaxial.yaml", 2), ("paper-triaxial.yaml", 6),
-                                          ("calibration-triaxial.yaml", 16)])
+                                          ("calibration-triaxial.yaml", 16), ("demo-impact.yaml", 4),
+                                          ("paper-impact.yaml", 8), ("validation-impact.yaml", 8)])
 def test_validate_study_files_offline(name, n_cases):
     dead = f"http://127.0.0.1:{free_port()}"  # offline: no API involved
     out = run("validate", f"studies/{name}", url=dead)
@@ -61,6 +62,18 @@ def test_paper_study_is_fig3():
     spec = yaml.safe_load((ROOT / "studies/paper-triaxial.yaml").read_text())
     assert spec["base"]["n_particles"] == 10000
     assert spec["sweep"]["grid"] == {"confining_pressure_kpa": [99, 200, 300], "beta_r": [0.0, 0.2]}
+
+
+def test_paper_impact_study_is_table2_with_the_long_cases_first():
+    """Table 2's four (R_b, V) tests, each with and without rolling resistance, on the paper's
+    layer. The cases with rolling resistance come first: the workers take a study's cases in
+    its order, and those are the longest (bench/README.md, "Full scale")."""
+    spec = yaml.safe_load((ROOT / "studies/paper-impact.yaml").read_text())
+    assert spec["base"]["layer_size_m"] == [20.0, 20.0, 3.89]
+    cases = [(c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"]]
+    tests = {(0.5, 10.0), (0.7, 10.0), (0.5, 20.0), (0.5, 16.6)}
+    assert sorted(cases) == sorted((r, v, b) for r, v in tests for b in (0.0, 0.2))
+    assert [b for _, _, b in cases] == [0.2] * 4 + [0.0] * 4
 
 
 def test_validate_invalid_file_names_field_and_range(tmp_path):

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_order, bench_order_probe, bench_overhead,
-                   bench_profile, bench_renewal, bench_scaling, bench_sharing, bench_threads)
+                   bench_profile, bench_renewal, bench_scaling, bench_sharing, bench_threads, table2_estimate)
 
 pytestmark = pytest.mark.slow
 
@@ -133,3 +133,19 @@ def test_order_probe_remakes_the_contacts_in_body_order():
     # the same packing and contacts, only laid out again: the count is the collider's within 5 %
     assert made["grains"] == remade["grains"] and abs(remade["contacts"] - made["contacts"]) <= 0.05 * made["contacts"]
     assert set(result["ms_per_step_by_contacts"]) == {"strip collider", "strip sorted"}
+
+
+def test_table2_estimate_reproduces_the_measured_cases_and_the_file_order_is_not_slower(tmp_path):
+    out = tmp_path / "table2.json"
+    result = table2_estimate.main(["--ends", "0.5", "1.0", "--out", str(out)])
+    assert json.loads(out.read_text()) == json.loads(json.dumps(result))
+    # the model's steps alone come within 10 % of the three cases that ran whole (the rest: loading, writing)
+    for check in result["check"].values():
+        assert 0.9 * check["measured_min"] < check["steps_min"] <= check["measured_min"], check
+    for row in result["estimates"]:
+        # the study file's order (long cases first) never ends later than the old one, and the contact
+        # loop alone is a lower bound of both
+        assert row["file_order_h"] <= row["old_order_h"]
+        assert row["contact_loop_only_file_order_h"] < row["file_order_h"]
+        # two workers can do no better than half the machine time, plus the layer
+        assert row["file_order_h"] >= row["machine_time_h"] / 2

@@ -148,8 +148,15 @@ def cmd_submit(args: argparse.Namespace) -> int:
     if not Path(args.file).is_file():
         _err(f"no such file: {args.file}")
         return EXIT_USAGE
+    spec: Any = args.file
+    if args.rerun:   # the file as it is, with rerun set: identical finished cases run again
+        try:
+            spec = {**load_spec(args.file), "rerun": True}
+        except ValueError as exc:
+            _err(str(exc))
+            return EXIT_USAGE
     with _client(args) as client:
-        study = client.submit(args.file)
+        study = client.submit(spec)
         if not args.json or not args.wait:
             if args.json:
                 _print_json(study)
@@ -297,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("submit", "submit a study file (YAML or JSON)", cmd_submit)
     p.add_argument("file", help="study file, e.g. studies/demo-triaxial.yaml")
     p.add_argument("--wait", action="store_true", help="follow it to the end with a progress bar")
+    p.add_argument("--rerun", action="store_true",
+                   help="run every case again, also those identical to a finished one (which are otherwise "
+                        "reused: done at once with that case's result); the same as rerun: true in the file")
     waiting(p)
 
     p = command("status", "list recent studies, or one study's cases", cmd_status)

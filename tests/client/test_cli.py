@@ -108,6 +108,20 @@ def test_submit_wait_status_fetch(stack, done_study, small_file, tmp_path):
     study = json.loads(out.stdout)
     assert study["state"] == "done" and study["total"] == 2
 
+    # the same file again: both cases are reused, unless --rerun asks for them to run again
+    out = run("submit", str(small_file), url=stack.url)
+    assert out.returncode == 0 and "2 reused from earlier runs" in out.stdout, out.stdout
+    out = run("submit", str(small_file), "--rerun", "--wait", "--json", url=stack.url)
+    assert out.returncode == 0, out.stderr
+    rerun = json.loads(out.stdout)
+    assert rerun["state"] == "done" and rerun["total"] == 2
+    cases = json.loads(run("status", str(rerun["id"]), "--json", url=stack.url).stdout)["cases"]
+    assert [c["cache_hit"] for c in cases] == [False, False] and all(c["attempts"] for c in cases)
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: [unclosed\n")
+    out = run("submit", str(broken), "--rerun", url=stack.url)
+    assert out.returncode == 2 and "not valid YAML" in out.stderr, out.stderr
+
     out = run("status", url=stack.url)
     assert out.returncode == 0 and "STATE" in out.stdout.splitlines()[0]
     assert any(line.split()[0] == str(study["id"]) for line in out.stdout.splitlines()[2:])

@@ -389,13 +389,9 @@ def main(argv: list[str] | None = None) -> Path:
     n = int(done[0]["attrs"]["layer_particle_count"]) if done else estimated_particles(args.layer, 0.1, 0.25)
     out = args.out or Path("var/validation") / f"impact-{n}"
     out.mkdir(parents=True, exist_ok=True)
-    layer, duration, deposition = args.layer, args.duration, args.deposition
-    if rows:  # what the study ran (with --study it may differ from the command line)
-        p0 = rows[0]["params"]
-        layer, duration, deposition = p0["layer_size_m"], p0["duration_s"], p0["deposition_method"]
-    if args.study is None:
-        cmd = ("python -m validation.impact --layer " + " ".join(f"{x:g}" for x in layer)
-               + f" --duration {duration:g} --deposition {deposition}")
+    if args.study is None:   # the study was made from these arguments
+        cmd = ("python -m validation.impact --layer " + " ".join(f"{x:g}" for x in args.layer)
+               + f" --duration {args.duration:g} --deposition {args.deposition}")
     else:   # submitted by other means (a study file, the dashboard): say how it was reported
         cmd = f"python -m validation.impact --study {study_id}" + (" --no-wait" if args.no_wait else "")
     path = report(rows, out, wall, study_id, cmd)

@@ -28,18 +28,20 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from validation.impact import BETAS, PAPER_TABLE2
+
 from .common import record
 
 ROOT = Path(__file__).resolve().parents[1]
 PROGRESS = ROOT / "bench" / "results" / "paper_table2_service_progress.json"
 STUDY = ROOT / "studies" / "paper-impact.yaml"
 FINE_PHASE_S = 0.1   # the run's fine_phase_s
-# (R_b, V, β_r) -> (end of the case in simulated s, its wall time in min): the three cases that ran
-# whole, service case ids 1-3 of the progress file
-MEASURED_ENDS = {(0.5, 10.0, 0.0): (0.515, 38.9), (0.5, 10.0, 0.2): (0.984, 71.8), (0.7, 10.0, 0.0): (0.445, 36.2)}
-PROGRESS_CASE = {(0.5, 10.0, 0.0): "1", (0.5, 10.0, 0.2): "2", (0.7, 10.0, 0.0): "3"}
-TESTS = ((0.5, 10.0), (0.7, 10.0), (0.5, 20.0), (0.5, 16.6))
-OLD_ORDER = [(r, v, b) for r, v in TESTS for b in (0.0, 0.2)]
+# (R_b, V, β_r) -> (its case id in the progress file, end of the case in simulated s, its wall time
+# in min): the three cases that ran whole
+MEASURED_ENDS = {(0.5, 10.0, 0.0): ("1", 0.515, 38.9), (0.5, 10.0, 0.2): ("2", 0.984, 71.8),
+                 (0.7, 10.0, 0.0): ("3", 0.445, 36.2)}
+# each Table 2 test without, then with rolling resistance
+OLD_ORDER = [(r, v, b) for r, v, *_ in PAPER_TABLE2.values() for b in BETAS]
 
 
 def phase_rates(samples: list[dict]) -> tuple[float, float]:
@@ -55,8 +57,7 @@ def cost_model(progress: dict) -> dict[float, dict[str, float]]:
     """For β_r 0 and 0.2: ms per fine and normal step (mean of the cases) and steps per simulated s."""
     model: dict[float, dict[str, float]] = {}
     for beta in (0.0, 0.2):
-        keys = [PROGRESS_CASE[k] for k in PROGRESS_CASE if k[2] == beta]
-        cases = [progress["cases"][k] for k in keys]
+        cases = [progress["cases"][case_id] for key, (case_id, _, _) in MEASURED_ENDS.items() if key[2] == beta]
         rates = [phase_rates(c["samples"]) for c in cases]
         model[beta] = {"fine_ms": float(np.mean([c["fine"]["ms_per_step"] for c in cases])),
                        "normal_ms": float(np.mean([c["normal"]["ms_per_step"] for c in cases])),
@@ -98,7 +99,7 @@ def main(argv: list[str] | None = None) -> dict:
     spec = yaml.safe_load(STUDY.read_text())
     order = [(c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"]]
     out = {"model": model, "fine_phase_s": args.fine_phase_s, "check": {}, "estimates": []}
-    for key, (end, wall) in MEASURED_ENDS.items():
+    for key, (_, end, wall) in MEASURED_ENDS.items():
         out["check"][str(key)] = {"measured_min": wall, "steps_min": round(case_minutes(model[key[2]], end), 1)}
     fixed = float(np.mean([c["measured_min"] - c["steps_min"] for c in out["check"].values()]))
     out["per_case_fixed_min"] = round(fixed, 2)
@@ -106,7 +107,7 @@ def main(argv: list[str] | None = None) -> dict:
         row = {"unmeasured_cases_end_s": end}
         for name, floor in (("", None), ("contact_loop_only_", args.floor_ms)):
             def minutes(case, floor=floor):
-                e = MEASURED_ENDS[case][0] if case in MEASURED_ENDS else end
+                e = MEASURED_ENDS[case][1] if case in MEASURED_ENDS else end
                 steps = case_minutes(model[case[2]], e, floor, args.fine_phase_s)
                 return steps + (fixed if floor is None else 0.0)
             for label, cases in (("file_order", order), ("old_order", OLD_ORDER)):

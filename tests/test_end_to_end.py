@@ -11,10 +11,10 @@ from simulations import TRIAXIAL
 SMALL = {"n_particles": 300, "axial_strain_max": 0.04}
 
 
-def _run_two_case_study(stack, name):
+def _run_two_case_study(stack, name, **extra):
     with stack.client() as c:
         r = c.post("/api/studies", json={"name": name, "kind": "triaxial", "base": SMALL,
-                                         "sweep": {"grid": {"beta_r": [0.0, 0.2]}}})
+                                         "sweep": {"grid": {"beta_r": [0.0, 0.2]}}, **extra})
         assert r.status_code == 201, r.text
         study = r.json()
     final = stack.wait_study(study["id"], timeout=420)
@@ -72,3 +72,32 @@ def test_identical_study_is_a_cache_hit(stack):
     with stack.client() as c:
         cases = c.get(f"/api/studies/{study['id']}/cases").json()["items"]
     assert all(case["cache_hit"] and case["attempts"] == [] for case in cases)
+
+
+def _case_arrays(stack, study_id, tmp_path):
+    """{beta_r: {variable: values}} of a finished study's cases, from their result.nc."""
+    out = {}
+    with stack.client() as c:
+        for case in c.get(f"/api/studies/{study_id}/cases").json()["items"]:
+            path = tmp_path / f"case-{case['id']}.nc"
+            path.write_bytes(c.get(f"/api/cases/{case['id']}/result.nc").content)
+            with xr.open_dataset(path) as ds:
+                out[case["params"]["beta_r"]] = {name: ds[name].values.copy() for name in ds.data_vars}
+    return out
+
+
+def test_rerun_repeats_the_first_run_exactly(stack, tmp_path):
+    """A reused case is only as good as a case that repeats: run again (rerun: true, in a new
+    YADE child on whichever worker slot takes it), every recorded value is the same to the bit."""
+    first, done = _run_two_case_study(stack, "e2e-repeat")
+    again, final = _run_two_case_study(stack, "e2e-repeat", rerun=True)
+    assert (done["state"], final["state"]) == ("done", "done")
+    with stack.client() as c:
+        cases = c.get(f"/api/studies/{again['id']}/cases").json()["items"]
+    assert not any(case["cache_hit"] for case in cases) and all(case["attempts"] for case in cases)
+    a, b = _case_arrays(stack, first["id"], tmp_path), _case_arrays(stack, again["id"], tmp_path)
+    assert set(a) == set(b) == {0.0, 0.2}
+    for beta_r in a:
+        assert set(a[beta_r]) == set(b[beta_r])
+        for name, values in a[beta_r].items():
+            assert np.array_equal(values, b[beta_r][name], equal_nan=True), (beta_r, name)

@@ -191,6 +191,18 @@ def test_ready_studies_load_into_the_form(browser, stack):
     wait(browser, lambda d: d.find_element(By.ID, "name").get_attribute("value") == "demo-triaxial", 10)
     assert browser.find_element(By.ID, "p-n_particles").get_attribute("value") == "1000"
     wait(browser, lambda d: d.find_element(By.ID, "preview").get_attribute("data-n-cases") == "2", 10)
+    # the study's own switches go into the spec the form submits: replicates, priority, rerun
+    assert not browser.find_element(By.ID, "rerun").is_selected()
+    set_field(browser, "replicates", 2)
+    set_field(browser, "priority", 3)
+    click(browser, browser.find_element(By.ID, "rerun"))
+    wait(browser, lambda d: d.find_element(By.ID, "preview").get_attribute("data-n-cases") == "4", 10,
+         "two replicates of two points are not previewed as 4 cases")
+    spec = json.loads(browser.find_element(By.ID, "spec-json").get_attribute("textContent"))
+    assert (spec["replicates"], spec["priority"], spec["rerun"]) == (2, 3, True)
+    click(browser, browser.find_element(By.ID, "rerun"))
+    wait(browser, lambda d: "rerun" not in json.loads(d.find_element(By.ID, "spec-json").get_attribute("textContent")),
+         10, "unticked, rerun stays in the spec")
     # a name outside the whitelist of files in studies/ is refused, never read
     r = httpx.get(f"{stack.url}/api/study-files/..%2Fpyproject.toml")
     assert r.status_code == 404

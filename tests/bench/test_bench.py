@@ -7,7 +7,8 @@ import json
 import pytest
 
 from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_order, bench_order_probe, bench_overhead,
-                   bench_profile, bench_renewal, bench_scaling, bench_sharing, bench_threads, table2_estimate)
+                   bench_profile, bench_renewal, bench_repeat, bench_scaling, bench_sharing, bench_threads,
+                   table2_estimate)
 
 pytestmark = pytest.mark.slow
 
@@ -149,3 +150,10 @@ def test_table2_estimate_reproduces_the_measured_cases_and_the_file_order_is_not
         assert row["contact_loop_only_file_order_h"] < row["file_order_h"]
         # two workers can do no better than half the machine time, plus the layer
         assert row["file_order_h"] >= row["machine_time_h"] / 2
+
+
+def test_repeat_bench_finds_each_case_repeats_directly_and_through_the_service(redis_url):
+    result = bench_repeat.main(["--layer", "2", "2", "0.9", "--duration", "0.01", "--runs", "2", "--studies", "1"])
+    assert [r["runs"] for r in result["direct"]] == [2, 2] and [r["runs"] for r in result["service"]] == [1, 1]
+    assert all(r["distinct_results"] == 1 for r in result["direct"] + result["service"])
+    assert result["service_matches_direct"]

@@ -62,6 +62,7 @@ def summarise(line: dict) -> dict:
             "ms_per_step": round(1e3 * wall / steps, 3),
             "particle_steps_per_s": round(n * steps / wall) if wall > 0 else None,
             "renewals": line.get("renewals", 0), "x_order": line.get("x_order"), "collider": line.get("collider"),
+            "geometry_rotations": line.get("geometry_rotations"),
             "share": {k: round(v / wall, 4) for k, v in sorted(engines.items(), key=lambda kv: -kv[1]) if v > 0},
             "ms_per_step_by_engine": {k: round(1e3 * v / steps, 3) for k, v in engines.items() if v > 0},
             "calls": calls}

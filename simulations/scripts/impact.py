@@ -305,7 +305,7 @@ def engines(gravity, damping):
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()], label="collider"),
         InteractionLoop(
-            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Box_Sphere_ScGeom6D()],
+            [yc.sphere_geometry(), Ig2_Box_Sphere_ScGeom6D()],
             [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
             [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
                 always_use_moment_law=True, useIncrementalForm=True, label="law")]),

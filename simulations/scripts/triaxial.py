@@ -227,7 +227,7 @@ def build_scene():
         ForceResetter(),
         InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()]),
         InteractionLoop(
-            [Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Box_Sphere_ScGeom6D()],
+            [yc.sphere_geometry(), Ig2_Box_Sphere_ScGeom6D()],
             [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
             [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(
                 always_use_moment_law=True, useIncrementalForm=True)]),

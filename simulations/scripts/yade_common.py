@@ -79,6 +79,9 @@ class PhaseTiming:
         colliders = [e for e in O.engines if isinstance(e, InsertionSortCollider)]
         if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
             line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}
+        line["geometry_rotations"] = [f.updateRotations for e in O.engines if isinstance(e, InteractionLoop)
+                                      for f in e.geomDispatcher.functors
+                                      if isinstance(f, Ig2_Sphere_Sphere_ScGeom6D)]
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
@@ -235,6 +238,32 @@ CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotat
                  "shearForce", "moment_bending", "moment_twist")
 
 
+# Ig2_Sphere_Sphere_ScGeom6D's updateRotations: YADE's default (True) makes every contact
+# work out at every step its total twist and bending since it was made, from the two grains'
+# orientations (ScGeom6D.precomputeRotations: quaternion products, an acos). The contact
+# law reads them only in its total form; in the incremental form the scripts use
+# (useIncrementalForm=True, the paper's dM = -k_r dtheta) it reads the relative angular
+# velocity, the normal and its own stored moments, so with False the forces are the same
+# to the bit and each contact costs less (bench/README.md, "The contacts' rotations").
+# GRAINLAB_GEOM_ROTATIONS=1: YADE's default, for the side-by-side benchmark.
+GEOM_ROTATIONS = bool(os.environ.get("GRAINLAB_GEOM_ROTATIONS"))
+
+
+def sphere_geometry():
+    """The sphere-sphere geometry functor of the scripts' InteractionLoop."""
+    return Ig2_Sphere_Sphere_ScGeom6D(updateRotations=GEOM_ROTATIONS)
+
+
+def set_geometry_rotations():
+    """GEOM_ROTATIONS on the scene's sphere-sphere functors: a scene read back from a file
+    (its engines included) may have been saved with another setting."""
+    for e in O.engines:
+        if isinstance(e, InteractionLoop):
+            for f in e.geomDispatcher.functors:
+                if isinstance(f, Ig2_Sphere_Sphere_ScGeom6D):
+                    f.updateRotations = GEOM_ROTATIONS
+
+
 # bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark
 NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
 # iterations between two renewals in run_renewing (a renewal costs a few Python
@@ -331,6 +360,7 @@ def load_scene(path):
     no longer positive) is not made again.
     """
     O.load(path)
+    set_geometry_rotations()
     if NO_RENEWAL:
         return O.interactions.countReal(), 0, 0
     return renew_contacts()

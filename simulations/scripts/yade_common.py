@@ -79,9 +79,7 @@ class PhaseTiming:
         colliders = [e for e in O.engines if isinstance(e, InsertionSortCollider)]
         if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
             line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}
-        line["geometry_rotations"] = [f.updateRotations for e in O.engines if isinstance(e, InteractionLoop)
-                                      for f in e.geomDispatcher.functors
-                                      if isinstance(f, Ig2_Sphere_Sphere_ScGeom6D)]
+        line["geometry_rotations"] = [f.updateRotations for f in sphere_geometry_functors()]
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
@@ -254,14 +252,17 @@ def sphere_geometry():
     return Ig2_Sphere_Sphere_ScGeom6D(updateRotations=GEOM_ROTATIONS)
 
 
+def sphere_geometry_functors():
+    """The scene's sphere-sphere geometry functors (one per InteractionLoop)."""
+    return [f for e in O.engines if isinstance(e, InteractionLoop)
+            for f in e.geomDispatcher.functors if isinstance(f, Ig2_Sphere_Sphere_ScGeom6D)]
+
+
 def set_geometry_rotations():
     """GEOM_ROTATIONS on the scene's sphere-sphere functors: a scene read back from a file
     (its engines included) may have been saved with another setting."""
-    for e in O.engines:
-        if isinstance(e, InteractionLoop):
-            for f in e.geomDispatcher.functors:
-                if isinstance(f, Ig2_Sphere_Sphere_ScGeom6D):
-                    f.updateRotations = GEOM_ROTATIONS
+    for f in sphere_geometry_functors():
+        f.updateRotations = GEOM_ROTATIONS
 
 
 # bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark

@@ -20,15 +20,17 @@ def start_stack(workdir: Path, **env: str) -> Stack:
 
 def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads: int = 1,
                specimen: Path | None = None, mode: str = "run",
-               env: dict[str, str] | None = None) -> dict[str, Any]:
-    """Run a case's YADE script directly (no service), as a user would by hand. Returns timings."""
+               env: dict[str, str] | None = None, prefix: list[str] | None = None) -> dict[str, Any]:
+    """Run a case's YADE script directly (no service), as a user would by hand. Returns timings.
+    prefix: a command the child runs under (valgrind, say)."""
     kind = get_kind(kind_name)
     model = kind.validate(params)
     out = Path(tempfile.mkdtemp(dir=workdir))
     spec_path = specimen or out / "specimen.yade.gz"
     job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out)
     t0 = time.perf_counter()
-    proc = subprocess.run(command(kind=kind, job_path=job, threads=threads), env={**child_env(threads), **(env or {})},
+    argv = [*(prefix or []), *command(kind=kind, job_path=job, threads=threads)]
+    proc = subprocess.run(argv, env={**child_env(threads), **(env or {})},
                           capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_order, bench_order_probe, bench_overhead,
-                   bench_profile, bench_renewal, bench_repeat, bench_scaling, bench_sharing, bench_threads,
-                   table2_estimate)
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order,
+                   bench_order_probe, bench_overhead, bench_profile, bench_renewal, bench_repeat, bench_scaling,
+                   bench_sharing, bench_threads, table2_estimate)
 
 pytestmark = pytest.mark.slow
 
@@ -157,3 +157,20 @@ def test_repeat_bench_finds_each_case_repeats_directly_and_through_the_service(r
     assert [r["runs"] for r in result["direct"]] == [2, 2] and [r["runs"] for r in result["service"]] == [1, 1]
     assert all(r["distinct_results"] == 1 for r in result["direct"] + result["service"])
     assert result["service_matches_direct"]
+
+
+def test_instructions_bench_counts_each_engines_work_per_contact(tmp_path):
+    layer = tmp_path / "layer.yade.gz"
+    bench_profile.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.0005", "--cases", "beta_r=0",
+                        "--keep", str(layer)])
+    row = bench_instructions.main(["--layers", f"2x2x0.9={layer}", "--durations", "0.0005", "0.001",
+                                   "--native-duration", "0.001"])["layers"][0]
+    short, long = row["callgrind_runs"]
+    assert 0 < short["steps"] < long["steps"]
+    work = row["per_step"]
+    assert work["steps"] == long["steps"] - short["steps"]
+    # the step holds the engines: the contact loop and the integrator inside it, each a share of it
+    assert 0 < work["contact_loop_Ir_per_step"] + work["integrator_Ir_per_step"] < work["step_Ir_per_step"]
+    # a contact takes some hundreds to thousands of instructions (geometry, law), not a handful
+    assert 100 < work["contact_loop_Ir_per_contact"] < 100_000
+    assert row["contact_loop_ns_per_instruction"] > 0 and row["native"]["steps"] > 0

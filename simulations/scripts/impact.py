@@ -122,6 +122,8 @@ CONTACT_PASS_S = 1.5e-3
 #   simulated time (about 8 normal steps); a pass costs about as much as 2-3 time steps
 #   (Python, about 1 us per contact). It only misses contacts that start and end between
 #   two passes: Ē was the same at 0.5 ms (bench/README.md, "Where a case's time goes")
+CONTACT_PASS_AFTER_FINE_S = float(os.environ.get("GRAINLAB_LEDGER_PASS_AFTER_FINE_S", CONTACT_PASS_S))
+#   the same after the fine phase; GRAINLAB_LEDGER_PASS_AFTER_FINE_S sets it, a benchmark switch
 IMPACT_VERLET_FRAC = 0.1
 #   during the impact the collider enlarges every grain's bounds by this x the smallest
 #   grain radius, the same for all (InsertionSortCollider.verletDist, targetInterv 0).
@@ -791,7 +793,7 @@ def impulse_tick():
     R.impulse_time += O.dt
     if O.time >= R.next_pass:
         ContactLedger.run_pass()
-        R.next_pass = O.time + CONTACT_PASS_S
+        R.next_pass = O.time + (CONTACT_PASS_S if R.fine else CONTACT_PASS_AFTER_FINE_S)
     if R.fine and O.time - R.t0 >= FINE_DT_S:
         set_fine_dt(False)
     # a record whenever waiting one more step could leave more than record_interval_s
@@ -1002,6 +1004,7 @@ def analyse(a, layer):
         "contacts_opened": int(ContactLedger.opened),
         "contacts_made": int(ContactLedger.made),
         "contact_ledger_pass_interval_s": CONTACT_PASS_S,
+        "contact_ledger_pass_interval_after_fine_s": CONTACT_PASS_AFTER_FINE_S,
         "fine_time_step_factor": FINE_DT_FACTOR,
         "fine_time_step_duration_s": FINE_DT_S,
         "contact_ledger_wall_time_s": float(ContactLedger.wall),

@@ -124,6 +124,11 @@ CONTACT_PASS_S = 1.5e-3
 #   two passes: Ē was the same at 0.5 ms (bench/README.md, "Where a case's time goes")
 CONTACT_PASS_AFTER_FINE_S = float(os.environ.get("GRAINLAB_LEDGER_PASS_AFTER_FINE_S", CONTACT_PASS_S))
 #   the same after the fine phase; GRAINLAB_LEDGER_PASS_AFTER_FINE_S sets it, a benchmark switch
+IMPACT_RENEW_EVERY = int(os.environ.get("GRAINLAB_IMPACT_RENEW_EVERY", "0"))
+#   a benchmark switch: the contacts made again every this many steps during the impact too
+#   (yade_common.run_renewing, the contact ledger passing before and taking the new contact
+#   objects after); 0, the default, never: an impact does not slow down along its steps as
+#   a preparation does (bench/README.md, "Renewing the contacts during an impact")
 IMPACT_VERLET_FRAC = 0.1
 #   during the impact the collider enlarges every grain's bounds by this x the smallest
 #   grain radius, the same for all (InsertionSortCollider.verletDist, targetInterv 0).
@@ -659,6 +664,32 @@ class ContactLedger:
         cls.passes += 1
         cls.wall += time.time() - t0
 
+    @classmethod
+    def rebase(cls):
+        """After a contact renewal (yade_common.run_renewing): the contacts are new objects, keyed
+        and referenced afresh. A pass must come just before it. A contact the renewal did not
+        make again (its overlap gone at that step) opened there: its energy is counted."""
+        t0 = time.time()
+        if cls.bending:
+            b, low = cls.ID_BITS, (1 << cls.ID_BITS) - 1
+            old, cls.phys, back = cls.phys, {}, set()
+            for I in O.interactions:
+                cls.phys[(I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2] = I.phys
+                back.add((min(I.id1, I.id2), max(I.id1, I.id2)))
+            cls.keys = set(cls.phys)
+            for k, ph in old.items():
+                i, j = (k >> b) & low, k & low
+                if (min(i, j), max(i, j)) not in back and ph.kr > 0:
+                    cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
+                    cls.opened += 1
+        cls.wall += time.time() - t0
+
+
+def renew_during_impact():
+    ContactLedger.run_pass()
+    yc.renew_contacts()
+    ContactLedger.rebase()
+
 
 def place_projectile():
     """Projectile centre above the centre of the layer, 1 % of R_m above the
@@ -1066,8 +1097,8 @@ def main():
     O.run(1, True)       # forces are not saved with the layer: one step, then the
     check_error()        # reference record (E(0), static F_bot)
     impact_tick()
-    O.run()
-    O.wait()
+    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=IMPACT_RENEW_EVERY,
+                    renew=renew_during_impact)
     timing.dump(particles=len(S.sphere_ids), ledger_wall_s=ContactLedger.wall)
     check_error()
     if S.diverged:

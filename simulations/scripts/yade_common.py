@@ -367,7 +367,7 @@ def load_scene(path):
     return renew_contacts()
 
 
-def run_renewing(finished, every=RENEW_EVERY):
+def run_renewing(finished, every=RENEW_EVERY, renew=None):
     """O.run until finished() says the script paused the scene for good (its stage
     is done, or it failed), making the contacts again every `every` iterations.
 
@@ -376,8 +376,9 @@ def run_renewing(finished, every=RENEW_EVERY):
     (load_scene): the same renewal brings it back. Each renewal is exact to
     round-off, in a moving scene as in one at rest (test_load_scene.py). It makes
     new contact objects, so a phase that keys anything on the contacts' identity
-    (the impact's contact ledger) must not run across it; and it takes one
-    zero-time iteration, which shifts iteration-periodic engines by one."""
+    must note them again (the impact's contact ledger: impact.renew_during_impact,
+    passed as `renew` in place of renew_contacts); and it takes one zero-time
+    iteration, which shifts iteration-periodic engines by one."""
     if NO_RENEWAL or every <= 0:
         O.run()
         O.wait()
@@ -389,7 +390,7 @@ def run_renewing(finished, every=RENEW_EVERY):
             # iteration, which would end the script's next O.run() there
             O.stopAtIter = 0
             return
-        renew_contacts()
+        (renew or renew_contacts)()
 
 
 RENEWALS = {"count": 0, "wall_s": 0.0}   # in this process, for PhaseTiming

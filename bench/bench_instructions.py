@@ -10,7 +10,7 @@ depend on what else the machine runs (two runs of the same case agreed to 1e-5 p
 
 Each layer's case runs three times from its stored layer, one after the other: natively with the
 scripts' timings (``--native-duration``: ms per step per engine, the contacts), then under callgrind
-for each of the two ``--durations``, collecting inside YADE's step only (``Scene::moveToNextTimeStep``).
+for each of the two ``--durations``, both at once, collecting inside YADE's step only (``Scene::moveToNextTimeStep``).
 The difference of the two callgrind runs is the work of the steps between them, free of loading the
 layer and of its contact renewal; divided by those steps and by the contacts (the mean of the two
 runs' last counts) or the grains, it is the work per contact (per grain) of each engine.
@@ -24,6 +24,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -99,7 +100,10 @@ def measure_layer(size: list[float], layer: Path, base: dict, durations: list[fl
     native = timed("impact", {**params, "duration_s": native_duration}, work, "run", layer, "native")
     phase = native["phases"][-1]
     grains, contacts = phase["particles"], phase["interactions"]
-    runs = [callgrind_run({**params, "duration_s": d}, work, layer, f"d{d}") for d in sorted(durations)]
+    # the two callgrind runs at the same time: their counts do not depend on what runs beside them
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(lambda d: callgrind_run({**params, "duration_s": d}, work, layer, f"d{d}"),
+                             sorted(durations)))
     by_engine = phase["ms_per_step_by_engine"]
     ns_contact = 1e6 * by_engine.get("InteractionLoop", 0.0) / contacts
     ns_grain = 1e6 * by_engine.get("newton", 0.0) / grains

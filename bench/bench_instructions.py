@@ -19,8 +19,6 @@ runs' last counts) or the grains, it is the work per contact (per grain) of each
 from __future__ import annotations
 
 import argparse
-import json
-import re
 import shutil
 import subprocess
 import tempfile
@@ -35,7 +33,6 @@ from .common import record, run_direct
 FUNCTIONS = {"step": "yade::Scene::moveToNextTimeStep()", "contact_loop": "yade::InteractionLoop::action()",
              "integrator": "yade::NewtonIntegrator::action()", "collider": "yade::InsertionSortCollider::action()",
              "python_engines": "yade::PyRunner::action()"}
-EVENTS = ("Ir",)   # callgrind without its cache model: instructions executed
 
 
 def parse_layer(item: str) -> tuple[list[float], Path]:
@@ -50,29 +47,24 @@ def valgrind_prefix(out_file: Path) -> list[str]:
             f"--callgrind-out-file={out_file}"]
 
 
-def inclusive_counts(out_file: Path) -> dict[str, dict[str, int]]:
-    """Each FUNCTIONS entry's inclusive event counts, from callgrind_annotate."""
+def inclusive_counts(out_file: Path) -> dict[str, int]:
+    """Each FUNCTIONS entry's inclusive instruction count (Ir), from callgrind_annotate."""
     text = subprocess.run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", str(out_file)],
                           capture_output=True, text=True, check=True).stdout
-    header = re.search(r"^Events shown:\s+(.*)$", text, re.M).group(1).split()
-    counts: dict[str, dict[str, int]] = {}
+    counts: dict[str, int] = {}
     for line in text.splitlines():
         for key, name in FUNCTIONS.items():
             if key not in counts and line.rstrip().endswith("]") and f":{name} [" in line:
-                columns = re.sub(r"\([^)]*\)", "", line.split(":" + name)[0].rsplit(None, 1)[0]).split()
-                values = [0 if c == "." else int(c.replace(",", "")) for c in columns]
-                counts[key] = dict(zip(header, values))
+                # "5,221,895 (77.4%)  ???:yade::InteractionLoop::action() [lib]": the first column
+                counts[key] = int(line.split()[0].replace(",", ""))
     return counts
 
 
 def callgrind_run(params: dict, work: Path, layer: Path, name: str) -> dict[str, Any]:
-    out_file, timing = work / f"callgrind-{name}.out", work / f"timing-{name}.jsonl"
-    run = run_direct("impact", params, work, specimen=layer, prefix=valgrind_prefix(out_file),
-                     env={"GRAINLAB_TIMING": str(timing)})
-    attrs = run["meta"].get("attrs", {})
-    phase = json.loads(timing.read_text().splitlines()[-1])
-    return {"wall_s": round(run["wall_s"], 1), "steps": int(attrs["impact_iterations"]),
-            "contacts_at_end": phase["interactions"], "counts": inclusive_counts(out_file)}
+    out_file = work / f"callgrind-{name}.out"
+    run = timed("impact", params, work, "run", layer, name, prefix=valgrind_prefix(out_file))
+    return {"wall_s": run["wall_s"], "steps": int(run["summary"]["impact_iterations"]),
+            "contacts_at_end": run["phases"][-1]["interactions"], "counts": inclusive_counts(out_file)}
 
 
 def per_step(short: dict, long: dict, grains: int) -> dict[str, Any]:
@@ -82,15 +74,10 @@ def per_step(short: dict, long: dict, grains: int) -> dict[str, Any]:
     contacts = 0.5 * (short["contacts_at_end"] + long["contacts_at_end"])
     row: dict[str, Any] = {"steps": steps, "contacts": round(contacts)}
     for key in FUNCTIONS:
-        a, b = short["counts"].get(key, {}), long["counts"].get(key, {})
-        for event in EVENTS:
-            if event in b:
-                d = (b[event] - a.get(event, 0)) / steps
-                row[f"{key}_{event}_per_step"] = round(d)
-                if key == "contact_loop":
-                    row[f"{key}_{event}_per_contact"] = round(d / contacts, 1)
-                if key == "integrator":
-                    row[f"{key}_{event}_per_grain"] = round(d / grains, 1)
+        if key in long["counts"]:
+            row[f"{key}_Ir_per_step"] = round((long["counts"][key] - short["counts"].get(key, 0)) / steps)
+    row["contact_loop_Ir_per_contact"] = round(row["contact_loop_Ir_per_step"] / contacts, 1)
+    row["integrator_Ir_per_grain"] = round(row["integrator_Ir_per_step"] / grains, 1)
     return row
 
 

@@ -72,10 +72,10 @@ def summarise(line: dict) -> dict:
 
 
 def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: str,
-          env: dict[str, str] | None = None, threads: int = 1) -> dict:
+          env: dict[str, str] | None = None, threads: int = 1, prefix: list[str] | None = None) -> dict:
     tf = work / f"timing-{name}.jsonl"
     run = run_direct(kind, params, work, mode=mode, specimen=specimen, threads=threads,
-                     env={**(env or {}), "GRAINLAB_TIMING": str(tf)})
+                     env={**(env or {}), "GRAINLAB_TIMING": str(tf)}, prefix=prefix)
     phases = [summarise(json.loads(t)) for t in tf.read_text().splitlines()]
     out = {"name": name, "wall_s": round(run["wall_s"], 2), "phases": phases}
     if mode == "run":   # the case's summary values, to see what a parameter changes besides the time

@@ -656,10 +656,7 @@ class ContactLedger:
                 phys[k] = I.phys
                 cls.made += 1
         for k in before - cur:
-            ph = phys.pop(k)
-            if ph.kr > 0:
-                cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
-                cls.opened += 1
+            cls.count_opened(phys.pop(k))
         cls.keys = cur
         cls.passes += 1
         cls.wall += time.time() - t0
@@ -679,10 +676,16 @@ class ContactLedger:
             cls.keys = set(cls.phys)
             for k, ph in old.items():
                 i, j = (k >> b) & low, k & low
-                if (min(i, j), max(i, j)) not in back and ph.kr > 0:
-                    cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
-                    cls.opened += 1
+                if (min(i, j), max(i, j)) not in back:
+                    cls.count_opened(ph)
         cls.wall += time.time() - t0
+
+    @classmethod
+    def count_opened(cls, ph):
+        """An opened contact's last bending energy, from its kept physics object."""
+        if ph.kr > 0:
+            cls.lost_bending += 0.5 * ph.moment_bending.squaredNorm() / ph.kr
+            cls.opened += 1
 
 
 def renew_during_impact():

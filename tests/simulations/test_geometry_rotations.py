@@ -6,15 +6,14 @@ Each case runs the real script in a real ``yade`` child twice, as the scripts ar
 GRAINLAB_GEOM_ROTATIONS=1; the timing file says which setting the functor had. Skipped without yade.
 """
 
-import json
 import shutil
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bench.common import run_direct
+
+from .direct import run_timed
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 
@@ -22,11 +21,7 @@ YADE_DEFAULT = {"GRAINLAB_GEOM_ROTATIONS": "1"}
 
 
 def run(kind, params, work, env, **kw):
-    timing = Path(tempfile.mkdtemp(dir=work)) / "timing.jsonl"
-    out = run_direct(kind, params, work, env={**env, "GRAINLAB_TIMING": str(timing)}, **kw)["out"]
-    with np.load(out / "result.npz") as z:
-        arrays = {k: z[k].copy() for k in z.files}
-    phases = [json.loads(line) for line in timing.read_text().splitlines()]
+    arrays, phases = run_timed(kind, params, work, env, **kw)
     return arrays, {p["phase"]: p["geometry_rotations"] for p in phases}
 
 

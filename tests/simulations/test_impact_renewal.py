@@ -5,25 +5,20 @@ references after): the same case to round-off, the same energy lost with opening
 Runs the real script in a real ``yade`` child twice from one layer; skipped without yade.
 """
 
-import json
 import shutil
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bench.common import run_direct
 
+from .direct import run_timed
+
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 
 
 def run(params, work, layer, env):
-    timing = Path(tempfile.mkdtemp(dir=work)) / "timing.jsonl"
-    out = run_direct("impact", params, work, specimen=layer, env={**env, "GRAINLAB_TIMING": str(timing)})["out"]
-    with np.load(out / "result.npz") as z:
-        arrays = {k: z[k].copy() for k in z.files}
-    (phase,) = [json.loads(line) for line in timing.read_text().splitlines()]
+    arrays, (phase,) = run_timed("impact", params, work, env, specimen=layer)
     return arrays, phase["renewals"]
 
 

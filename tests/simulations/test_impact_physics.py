@@ -10,9 +10,9 @@ module fixture and shared by the three impact cases, as the service shares it (t
 rolling-resistance claims also use four more layers, OTHER_SEEDS). The layer is
 shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
-as the paper's energy terms suggest. The runs go two at a time (parallel.Jobs): about
-7-8 minutes of one core's work (each layer about 40 s, each 0.5 s impact 15-30 s)
-in about half that on two.
+as the paper's energy terms suggest. The runs go two at a time (parallel.Jobs): ten
+layers (about 30 s each), seed 1's cases (0.5 s impacts, 15-30 s each) and the other
+seeds' pairs without the fine phase (about 6 s each), in about 4 minutes on two cores.
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
 """
@@ -89,6 +89,10 @@ def work(tmp_path_factory):
 # the deposition's time step capped at half the P-wave step, 1.40 and 1.51 at the P-wave
 # step (2026-12-13), so ten.
 OTHER_SEEDS = tuple(range(2, 11))
+# Their impacts run without the fine phase (fine_phase_s 0: the stable time step from release,
+# 2.4x fewer steps): the fine phase is there for the energy balance (IMPACT.md, "Time step"),
+# which is checked on seed 1's runs only; the penetrations and the peaks do not need it.
+OTHER_SEEDS_FINE_PHASE_S = 0.0
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +103,8 @@ def jobs(work):
     cases = {1: {"v20_b02": params(), "v10_b02": params(impact_velocity_m_s=10.0),
                  "v20_b0": params(beta_r=0.0), "v20_b02_fine02": params(fine_phase_s=0.02)}}
     for seed in OTHER_SEEDS:
-        cases[seed] = {"v20_b02": params(seed=seed), "v20_b0": params(seed=seed, beta_r=0.0)}
+        cases[seed] = {"v20_b02": params(seed=seed, fine_phase_s=OTHER_SEEDS_FINE_PHASE_S),
+                       "v20_b0": params(seed=seed, beta_r=0.0, fine_phase_s=OTHER_SEEDS_FINE_PHASE_S)}
     layers, runs = {}, {}
     for seed, named in cases.items():
         d = work / ("seed%d" % seed)
@@ -226,7 +231,8 @@ def test_rolling_resistance_reduces_penetration(pairs):
     # 0.28 m); without it it keeps going down (0.77 m at rest). Measured on ten packed test
     # layers (seeds 1-10, 2026-12-13): 0.20-0.27 m then a rebound on every one, against
     # 0.21-0.58 m without rolling, with a rebound on 3 of them (2 of 10 with the
-    # deposition's old time step).
+    # deposition's old time step). Seeds 2-10 without the fine phase (2026-12-14): 0.20-0.27 m
+    # and a rebound on every one, against 0.21-0.62 m, a rebound on 3.
     def rebound(out):
         z = out["arrays"]["projectile_penetration"]
         return -float(np.min(z[int(np.argmax(z)):]))
@@ -247,14 +253,16 @@ def test_rolling_resistance_reduces_penetration(pairs):
     assert sum(sinks(o) for _, o in pairs) > len(pairs) / 2, [a["final_penetration"] for a in a0]
     # deeper without rolling: paper 0.77 vs 0.33 m (2.3x); never shallower by more than 5 %
     # on any one layer, and 1.25x on the mean of the ten (measured 1.45x, and 1.48x with the
-    # deposition's old time step; the means of five layers gave 1.32-1.64x)
+    # deposition's old time step; the means of five layers gave 1.32-1.64x; 1.52x with seeds
+    # 2-10 run without the fine phase, the closest layer 1.026x against 1.028x with it)
     for w, o in zip(aw, a0):
         assert o["max_penetration"] > 0.95 * w["max_penetration"], (o["max_penetration"], w["max_penetration"])
     assert mean(a0, "max_penetration") > 1.25 * mean(aw, "max_penetration")
     assert mean(a0, "final_penetration") > mean(aw, "final_penetration") + 0.1
     # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %), and ΔF_bot too
     # (paper: 5537 vs 5736 kN, 3.5 %): on the mean of the layers, "not larger" within 2 %
-    # (one layer alone gave +1.3 % for ΔF_bot)
+    # (one layer alone gave +1.3 % for ΔF_bot; the means: F_boul -2.6 %, ΔF_bot +0.5 %, and
+    # -2.7 %, +0.4 % with seeds 2-10 run without the fine phase)
     for key in ("max_projectile_force", "max_bottom_force_increase"):
         assert mean(a0, key) < 1.02 * mean(aw, key), key
 

@@ -20,6 +20,7 @@ services:
       GRAINLAB_API_TOKEN: ${GRAINLAB_API_TOKEN:-dev-token}
       GRAINLAB_YADE_THREADS: ${GRAINLAB_YADE_THREADS:-1}
       GRAINLAB_PREPARE_THREADS: ${GRAINLAB_PREPARE_THREADS:-}
+      GRAINLAB_YADE_ALLOCATOR: ${GRAINLAB_YADE_ALLOCATOR:-jemalloc}
     volumes:
       - grainlab-data:/data
     ports:

@@ -7,6 +7,8 @@ through a command line or code) and writes ``result.npz`` + ``result.json`` (or
 
 from __future__ import annotations
 
+import ctypes.util
+import functools
 import json
 import os
 from pathlib import Path
@@ -38,9 +40,29 @@ def command(*, kind: CaseKind, job_path: Path, threads: int = 1, launcher: str =
     return [launcher, "-n", "-j", str(int(threads)), "-x", str(kind.script_path), str(job_path)]
 
 
-def child_env(threads: int = 1) -> dict[str, str]:
-    """The child runs under Debian's Python: drop the service's virtual environment from its env."""
+@functools.lru_cache(maxsize=None)
+def allocator_library(allocator: str) -> str | None:
+    """The library to preload into the child for `allocator`, or None for glibc's malloc.
+
+    YADE allocates every body's state and every contact's geometry and physics one by one;
+    jemalloc packs objects of one size together, so the contact loop and the integrator read
+    them with fewer cache misses (bench/README.md, "The children's allocator"). Without
+    libjemalloc2 installed the child keeps glibc's malloc: slower, the same figures.
+    """
+    if allocator == "system":
+        return None
+    if allocator != "jemalloc":
+        raise ValueError(f"allocator must be jemalloc or system, not {allocator!r}")
+    return ctypes.util.find_library("jemalloc")
+
+
+def child_env(threads: int = 1, allocator: str = "jemalloc") -> dict[str, str]:
+    """The child runs under Debian's Python: drop the service's virtual environment from its env.
+    `allocator`: the child's malloc (allocator_library)."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    library = allocator_library(allocator)
+    if library:
+        env["LD_PRELOAD"] = " ".join(filter(None, (library, env.get("LD_PRELOAD"))))
     venv = os.environ.get("VIRTUAL_ENV")
     if venv:
         env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)

@@ -46,9 +46,9 @@ def test_compose_environment_is_one_the_service_accepts(monkeypatch):
     for name, value in worker_env.items():
         monkeypatch.setenv(name, "" if value is None else str(value))
     settings = Settings()
-    assert settings.prepare_threads is None and settings.yade_threads == 1
+    assert settings.prepare_threads is None and settings.yade_threads == 1 and settings.yade_allocator == "jemalloc"
 
 
 def test_dockerfile_uses_debian_12_and_yade_package():
     text = (ROOT / "Dockerfile").read_text()
-    assert "FROM debian:12" in text and " yade " in text
+    assert "FROM debian:12" in text and " yade " in text and " libjemalloc2 " in text

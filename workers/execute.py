@@ -48,8 +48,8 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
     threads = child_threads(settings, mode)
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir)
     argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
-    return run_child([*isolation_prefix(), *argv], env=child_env(threads), log_path=out_dir / "yade.log",
-                     time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
+    return run_child([*isolation_prefix(), *argv], env=child_env(threads, settings.yade_allocator),
+                     log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
 
 
 @functools.lru_cache(maxsize=1)

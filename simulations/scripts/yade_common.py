@@ -80,9 +80,17 @@ class PhaseTiming:
         if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
             line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}
         line["geometry_rotations"] = [f.updateRotations for f in sphere_geometry_functors()]
+        line["allocator"] = allocator()
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
+
+
+def allocator():
+    """'jemalloc' when this process has it loaded (the service preloads it: runner.child_env),
+    else 'system' (glibc's malloc)."""
+    with open("/proc/self/maps") as maps:
+        return "jemalloc" if any("libjemalloc" in line for line in maps) else "system"
 
 
 def x_order():

@@ -20,9 +20,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from simulations.runner import child_env
-
-from .common import record
+from .common import direct_env, record
 
 PROBE = Path(__file__).parent / "yade" / "order_probe.py"
 ORDERS = ("random", "tile", "x", "morton", "strip")
@@ -49,7 +47,7 @@ def main(argv: list[str] | None = None) -> dict:
                     for n in args.threads:
                         subprocess.run(["yade", "-n", "-j", str(n), "-x", str(PROBE), order,
                                         *(str(v) for v in args.layer), str(args.steps), str(lines), str(packing),
-                                        contacts], env=child_env(n), check=True, capture_output=True)
+                                        contacts], env=direct_env(n), check=True, capture_output=True)
         rows = [json.loads(t) for t in lines.read_text().splitlines()]
     runs = [(o, n) for o in args.orders for n in args.threads]
     result = {"layer_size_m": args.layer, "steps": args.steps, "rows": rows,

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from core.config import get_settings
 from simulations import get_kind
 from simulations.runner import child_env, command, write_job
 from tests.stack import Stack  # the same real stack the tests use: worker + API as child processes
@@ -16,6 +17,12 @@ from tests.stack import Stack  # the same real stack the tests use: worker + API
 
 def start_stack(workdir: Path, **env: str) -> Stack:
     return Stack(data_dir=workdir / "stack", extra_env=env).start()
+
+
+def direct_env(threads: int = 1) -> dict[str, str]:
+    """A direct child's environment: the service's (runner.child_env), on the allocator that
+    GRAINLAB_YADE_ALLOCATOR names (jemalloc unless set to system)."""
+    return child_env(threads, get_settings().yade_allocator)
 
 
 def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads: int = 1,
@@ -30,7 +37,7 @@ def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads
     job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out)
     t0 = time.perf_counter()
     argv = [*(prefix or []), *command(kind=kind, job_path=job, threads=threads)]
-    proc = subprocess.run(argv, env={**child_env(threads), **(env or {})},
+    proc = subprocess.run(argv, env={**direct_env(threads), **(env or {})},
                           capture_output=True, text=True)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:

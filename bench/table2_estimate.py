@@ -11,7 +11,10 @@ No simulation: a model of the study's wall time from the paper-scale run through
   the steps leave out (loading the layer, writing the result: the mean gap to the three cases
   that ran whole, MEASURED_ENDS, from docs/validation/impact-213990);
 - the five others end between 0.5 and 1.0 s (`--ends`), and the two workers take the cases in
-  the order given (first free worker, next case), after the layer (`--layer-min`).
+  the order given (first free worker, next case), after the layer (`--layer-min`);
+- `--costs`: the ms per step measured since at the paper's size by bench_profile (two cases side by
+  side, one thread each, as the service runs them) instead of the service run's, the steps and
+  the per-case fixed cost still the service run's.
 
 It prints the study's wall time for the order of studies/paper-impact.yaml and for the order the
 file had until 2026-12-13 (each (R_b, V) test without, then with rolling resistance), and the same
@@ -22,6 +25,7 @@ with only YADE's contact loop per step (`--floor-ms`, profiled alone at this siz
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 from pathlib import Path
 
@@ -30,6 +34,7 @@ import yaml
 
 from validation.impact import BETAS, PAPER_TABLE2
 
+from .bench_profile import parse_assignments
 from .common import record
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +71,20 @@ def cost_model(progress: dict) -> dict[float, dict[str, float]]:
     return model
 
 
+def measured_costs(model: dict[float, dict[str, float]], profile: dict) -> dict[str, float]:
+    """Replace the model's ms per fine and normal step with a bench_profile run's (its cases as
+    'beta_r=B' for the fine phase and 'beta_r=B fine_phase_s=0' for the normal step; with
+    --compare-env, the runs as the scripts are). Returns the contact loop's mean ms per step."""
+    loops = []
+    for case in profile["cases"]:
+        params = parse_assignments(case["case"].split())
+        phase = (case.get("as_is") or case)["phases"][-1]
+        key = "normal_ms" if params.get("fine_phase_s") == 0 else "fine_ms"
+        model[float(params["beta_r"])][key] = phase["ms_per_step"]
+        loops.append(phase["ms_per_step_by_engine"]["InteractionLoop"])
+    return float(np.mean(loops))
+
+
 def case_minutes(m: dict[str, float], end_s: float, floor_ms: float | None = None,
                  fine_phase_s: float = FINE_PHASE_S) -> float:
     fine = m["fine_steps_per_s"] * min(end_s, fine_phase_s)
@@ -93,19 +112,26 @@ def main(argv: list[str] | None = None) -> dict:
                     help="YADE's contact loop per step alone at 213,990 grains (ms)")
     ap.add_argument("--fine-phase-s", type=float, default=FINE_PHASE_S,
                     help="fine_phase_s of the estimated study (the costs per step stay the measured ones)")
+    ap.add_argument("--costs", type=Path, default=None,
+                    help="a bench_profile result at the paper's size whose ms per step (each β_r, fine and "
+                         "normal step) replace the service run's; its contact loop replaces --floor-ms")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    model = cost_model(json.loads(PROGRESS.read_text()))
+    service = cost_model(json.loads(PROGRESS.read_text()))
+    model, floor_ms = copy.deepcopy(service), args.floor_ms
+    if args.costs:
+        floor_ms = measured_costs(model, json.loads(args.costs.read_text()))
     spec = yaml.safe_load(STUDY.read_text())
     order = [(c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"]]
-    out = {"model": model, "fine_phase_s": args.fine_phase_s, "check": {}, "estimates": []}
+    out = {"model": model, "fine_phase_s": args.fine_phase_s, "costs": str(args.costs) if args.costs else None,
+           "floor_ms": round(floor_ms, 1), "check": {}, "estimates": []}
     for key, (_, end, wall) in MEASURED_ENDS.items():
-        out["check"][str(key)] = {"measured_min": wall, "steps_min": round(case_minutes(model[key[2]], end), 1)}
+        out["check"][str(key)] = {"measured_min": wall, "steps_min": round(case_minutes(service[key[2]], end), 1)}
     fixed = float(np.mean([c["measured_min"] - c["steps_min"] for c in out["check"].values()]))
     out["per_case_fixed_min"] = round(fixed, 2)
     for end in args.ends:
         row = {"unmeasured_cases_end_s": end}
-        for name, floor in (("", None), ("contact_loop_only_", args.floor_ms)):
+        for name, floor in (("", None), ("contact_loop_only_", floor_ms)):
             def minutes(case, floor=floor):
                 e = MEASURED_ENDS[case][1] if case in MEASURED_ENDS else end
                 steps = case_minutes(model[case[2]], e, floor, args.fine_phase_s)

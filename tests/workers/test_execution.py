@@ -9,6 +9,7 @@ import time
 
 import pytest
 
+from simulations.runner import allocator_library
 from tests.stack import Stack, wait_for
 
 LONG = {"n_particles": 1000, "axial_strain_max": 0.3}
@@ -145,12 +146,13 @@ def test_priority_orders_cases_across_studies(stack):
 def test_a_preparation_can_have_threads_of_its_own(tmp_path, redis_url):
     # GRAINLAB_PREPARE_THREADS: a study's cases wait for their preparation, which may then use
     # both cores; the cases keep GRAINLAB_YADE_THREADS (1). A launcher that notes its threads
-    # and runs the real YADE shows what each child got.
+    # and its preloaded library (jemalloc by default: GRAINLAB_YADE_ALLOCATOR) and runs the real
+    # YADE shows what each child got.
     calls = tmp_path / "calls"
     launcher = tmp_path / "yade-noting"
     launcher.write_text("#!/bin/sh\nfor job; do :; done\n"   # the last argument: the job file
                         f"mode=$(grep -o '\"mode\": *\"[a-z]*\"' \"$job\" | tr -d ' \"')\n"
-                        f'echo "$OMP_NUM_THREADS $mode $*" >> {calls}\nexec yade "$@"\n')
+                        f'echo "$OMP_NUM_THREADS $mode ${{LD_PRELOAD:-none}} $*" >> {calls}\nexec yade "$@"\n')
     launcher.chmod(0o755)
     stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(launcher),
                                                           "GRAINLAB_PREPARE_THREADS": "2"}).start()
@@ -159,8 +161,10 @@ def test_a_preparation_can_have_threads_of_its_own(tmp_path, redis_url):
         assert stack.wait_study(study["id"], timeout=180)["state"] == "done"
     finally:
         stack.stop_all()
-    threads = {}
+    threads, preloads = {}, set()
     for line in calls.read_text().splitlines():
-        omp, mode, *argv = line.split()
+        omp, mode, preload, *argv = line.split()
         threads[mode] = (int(omp), int(argv[argv.index("-j") + 1]))
+        preloads.add(preload)
     assert threads == {"mode:prepare": (2, 2), "mode:run": (1, 1)}
+    assert preloads == {allocator_library("jemalloc")}

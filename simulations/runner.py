@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes.util
 import functools
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Any
@@ -53,7 +54,11 @@ def allocator_library(allocator: str) -> str | None:
         return None
     if allocator != "jemalloc":
         raise ValueError(f"allocator must be jemalloc or system, not {allocator!r}")
-    return ctypes.util.find_library("jemalloc")
+    library = ctypes.util.find_library("jemalloc")
+    if library is None:
+        logging.getLogger("grainlab").warning("libjemalloc2 is not installed: the YADE children run on "
+                                              "glibc's malloc (slower, the same figures)")
+    return library
 
 
 def child_env(threads: int = 1, allocator: str = "jemalloc") -> dict[str, str]:

@@ -12,7 +12,7 @@ shallow (1.2 m instead of 3.89 m) and narrow, so the bands below hold at that
 scale; each test says its margin and why. Impact damping is 0 (the default),
 as the paper's energy terms suggest. The runs go two at a time (parallel.Jobs): ten
 layers (about 30 s each), seed 1's cases (0.5 s impacts, 15-30 s each) and the other
-seeds' pairs without the fine phase (about 6 s each), in about 4 minutes on two cores.
+seeds' pairs without the fine phase (about 6 s each), in 3-4 minutes on two cores.
 
 Skipped when ``yade`` is not installed. Marked ``physics``.
 """

@@ -68,6 +68,11 @@ def summarise(line: dict) -> dict:
             "calls": calls}
     if "ledger_wall_s" in line:   # the impact's contact ledger, inside the grainlab_impulse engine
         row["ms_per_step_ledger"] = round(1e3 * line["ledger_wall_s"] / steps, 3)
+    end = line.get("marks", {}).get("fine_phase_end")
+    if end and 0 < end["iterations"] < steps:   # the impact's fine time step, then the normal one
+        row["fine_steps"] = end["iterations"]
+        row["ms_per_step_fine"] = round(1e3 * end["wall_s"] / end["iterations"], 3)
+        row["ms_per_step_after_fine"] = round(1e3 * (wall - end["wall_s"]) / (steps - end["iterations"]), 3)
     return row
 
 

@@ -588,6 +588,7 @@ class R:
     at_rest = False
     e_total0 = None
     f_bot_static = None
+    timing = None          # the impact phase's yade_common.PhaseTiming (its fine phase's end is marked)
     last_record = None     # O.time of the last record
     record_interval = None  # record_interval_s, a hair larger against rounding
     stepper = None
@@ -830,6 +831,7 @@ def impulse_tick():
         R.next_pass = O.time + (CONTACT_PASS_S if R.fine else CONTACT_PASS_AFTER_FINE_S)
     if R.fine and O.time - R.t0 >= FINE_DT_S:
         set_fine_dt(False)
+        R.timing.mark("fine_phase_end")
     # a record whenever waiting one more step could leave more than record_interval_s
     # since the last: at most that far apart, whatever the stepper does with dt (its next
     # update sets at most min(maxDt, 1.05 previousDt))
@@ -1096,7 +1098,7 @@ def main():
         return 0
 
     start_impact()
-    timing = yc.PhaseTiming("impact")
+    timing = R.timing = yc.PhaseTiming("impact")
     O.run(1, True)       # forces are not saved with the layer: one step, then the
     check_error()        # reference record (E(0), static F_bot)
     impact_tick()

@@ -58,6 +58,12 @@ class PhaseTiming:
         self.iter0 = O.iter
         self.base = [(type(e).__name__, e.execTime, e.execCount) for e in O.engines]
         self.renewals0 = dict(RENEWALS)
+        self.marks = {}
+
+    def mark(self, name):
+        """Note the steps and wall time so far in the phase (a change of regime inside it)."""
+        if TIMING_FILE:
+            self.marks[name] = {"iterations": O.iter - self.iter0, "wall_s": time.time() - self.wall0}
 
     def dump(self, **extra):
         if not TIMING_FILE:
@@ -75,7 +81,7 @@ class PhaseTiming:
                 "interactions": O.interactions.countReal(), "engines": rows,
                 "renewals": RENEWALS["count"] - self.renewals0["count"],
                 "renewal_wall_s": RENEWALS["wall_s"] - self.renewals0["wall_s"],
-                "x_order": x_order()}
+                "x_order": x_order(), "marks": self.marks}
         colliders = [e for e in O.engines if isinstance(e, InsertionSortCollider)]
         if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
             line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}

@@ -68,7 +68,7 @@ def test_renewal_bench_runs():
 
 def test_profile_bench_accounts_for_the_wall_time():
     result = bench_profile.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.005",
-                                 "--cases", "beta_r=0", "beta_r=0.2", "--side-by-side"])
+                                 "--cases", "beta_r=0", "beta_r=0.2 fine_phase_s=0.002", "--side-by-side"])
     phases = [p for c in [result["prepare"], *result["cases"]] for p in c["phases"]]
     assert [p["phase"] for p in phases] == ["prepare", "impact", "impact"]
     for p in phases:
@@ -83,6 +83,13 @@ def test_profile_bench_accounts_for_the_wall_time():
     b0, b02 = (c["phases"][0] for c in result["cases"])
     assert b0["ms_per_step_ledger"] == 0
     assert 0 < b02["ms_per_step_ledger"] <= b02["ms_per_step_by_engine"]["grainlab_impulse"]
+    # the fine time step's end is marked inside the impact: its steps and the normal ones
+    # split the phase's steps and wall time
+    assert "fine_steps" not in b0   # 0.1 s of fine step: longer than the case
+    assert 0 < b02["fine_steps"] < b02["steps"]
+    fine, after = b02["fine_steps"], b02["steps"] - b02["fine_steps"]
+    split = fine * b02["ms_per_step_fine"] + after * b02["ms_per_step_after_fine"]
+    assert split == pytest.approx(b02["steps"] * b02["ms_per_step"], rel=0.01)
 
 
 def test_order_bench_makes_the_grains_in_order_of_x():

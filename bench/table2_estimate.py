@@ -72,15 +72,19 @@ def cost_model(progress: dict) -> dict[float, dict[str, float]]:
 
 
 def measured_costs(model: dict[float, dict[str, float]], profile: dict) -> dict[str, float]:
-    """Replace the model's ms per fine and normal step with a bench_profile run's (its cases as
-    'beta_r=B' for the fine phase and 'beta_r=B fine_phase_s=0' for the normal step; with
-    --compare-env, the runs as the scripts are). Returns the contact loop's mean ms per step."""
+    """Replace the model's ms per fine and normal step with a bench_profile run's: a case 'beta_r=B'
+    that ran past its fine phase gives both (the phase's mark), a shorter one the fine step's, and
+    'beta_r=B fine_phase_s=0' the normal step's (with --compare-env, the runs as the scripts are).
+    Returns the contact loop's mean ms per step."""
     loops = []
     for case in profile["cases"]:
         params = parse_assignments(case["case"].split())
         phase = (case.get("as_is") or case)["phases"][-1]
-        key = "normal_ms" if params.get("fine_phase_s") == 0 else "fine_ms"
-        model[float(params["beta_r"])][key] = phase["ms_per_step"]
+        costs = model[float(params["beta_r"])]
+        if "ms_per_step_after_fine" in phase:
+            costs["fine_ms"], costs["normal_ms"] = phase["ms_per_step_fine"], phase["ms_per_step_after_fine"]
+        else:
+            costs["normal_ms" if params.get("fine_phase_s") == 0 else "fine_ms"] = phase["ms_per_step"]
         loops.append(phase["ms_per_step_by_engine"]["InteractionLoop"])
     return float(np.mean(loops))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -157,6 +158,15 @@ def test_table2_estimate_reproduces_the_measured_cases_and_the_file_order_is_not
         assert row["contact_loop_only_file_order_h"] < row["file_order_h"]
         # two workers can do no better than half the machine time, plus the layer
         assert row["file_order_h"] >= row["machine_time_h"] / 2
+    # --costs: the per-step costs of a paper-scale bench_profile run replace the service run's
+    # (here the allocator pairs in bench/results), the fit of the fixed per-case cost stays
+    costs = Path(table2_estimate.__file__).parent / "results" / "allocator_paper.json"
+    measured = table2_estimate.main(["--ends", "0.5", "1.0", "--costs", str(costs)])
+    cases = {c["case"]: c["as_is"]["phases"][-1]["ms_per_step"] for c in json.loads(costs.read_text())["cases"]}
+    assert measured["model"][0.2]["fine_ms"] == cases["beta_r=0.2"]
+    assert measured["model"][0.0]["normal_ms"] == cases["beta_r=0 fine_phase_s=0 duration_s=0.04"]
+    assert measured["check"] == result["check"] and measured["model"][0.2]["fine_steps_per_s"] == \
+        result["model"][0.2]["fine_steps_per_s"]
 
 
 def test_repeat_bench_finds_each_case_repeats_directly_and_through_the_service(redis_url):

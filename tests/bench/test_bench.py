@@ -165,8 +165,8 @@ def test_table2_estimate_reproduces_the_measured_cases_and_the_file_order_is_not
     cases = {c["case"]: c["as_is"]["phases"][-1]["ms_per_step"] for c in json.loads(costs.read_text())["cases"]}
     assert measured["model"][0.2]["fine_ms"] == cases["beta_r=0.2"]
     assert measured["model"][0.0]["normal_ms"] == cases["beta_r=0 fine_phase_s=0 duration_s=0.04"]
-    assert measured["check"] == result["check"] and measured["model"][0.2]["fine_steps_per_s"] == \
-        result["model"][0.2]["fine_steps_per_s"]
+    assert measured["check"] == result["check"]
+    assert measured["model"][0.2]["fine_steps_per_s"] == result["model"][0.2]["fine_steps_per_s"]
 
 
 def test_repeat_bench_finds_each_case_repeats_directly_and_through_the_service(redis_url):

@@ -10,11 +10,15 @@ No simulation: a model of the study's wall time from the paper-scale run through
 - a case ending at T costs fine steps × fine cost + normal steps to T × normal cost, plus what
   the steps leave out (loading the layer, writing the result: the mean gap to the three cases
   that ran whole, MEASURED_ENDS, from docs/validation/impact-213990);
-- the five others end between 0.5 and 1.0 s (`--ends`), and the two workers take the cases in
-  the order given (first free worker, next case), after the layer (`--layer-min`);
+- the others (five, fewer with `--known-ends`) end between 0.5 and 1.0 s (`--ends`), and the two
+  workers take the cases in the order given (first free worker, next case), after the layer
+  (`--layer-min`);
 - `--costs`: the ms per step measured since at the paper's size by bench_profile (two cases side by
   side, one thread each, as the service runs them) instead of the service run's, the steps and
   the per-case fixed cost still the service run's.
+- `--known-ends`: bench_profile results at the paper's size whose cases ran whole (to rest or to
+  the study's `duration_s`): their ends replace `--ends` for those (R_b, V, β_r), so fewer cases
+  are guessed.
 
 It prints the study's wall time for the order of studies/paper-impact.yaml and for the order the
 file had until 2026-12-13 (each (R_b, V) test without, then with rolling resistance), and the same
@@ -89,6 +93,21 @@ def measured_costs(model: dict[float, dict[str, float]], profile: dict) -> dict[
     return float(np.mean(loops))
 
 
+def known_ends(profiles: list[dict], duration_s: float) -> dict[tuple, float]:
+    """(R_b, V, β_r) -> the simulated end of each case of these bench_profile runs that ran whole:
+    to rest, or to the study's duration_s (where the study would stop it too)."""
+    ends = {}
+    for profile in profiles:
+        for case in profile["cases"]:
+            params = {**profile["base"], **parse_assignments(case["case"].split())}
+            summary = case["summary"]
+            if summary["projectile_at_rest"] or float(params["duration_s"]) >= duration_s:
+                key = (float(params["projectile_radius_m"]), float(params["impact_velocity_m_s"]),
+                       float(params["beta_r"]))
+                ends[key] = min(float(summary["end_time"]), duration_s)
+    return ends
+
+
 def case_minutes(m: dict[str, float], end_s: float, floor_ms: float | None = None,
                  fine_phase_s: float = FINE_PHASE_S) -> float:
     fine = m["fine_steps_per_s"] * min(end_s, fine_phase_s)
@@ -109,7 +128,7 @@ def makespan(minutes: list[float], workers: int = 2) -> float:
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ends", type=float, nargs="*", default=[0.5, 0.75, 1.0],
-                    help="end (simulated s) of the five cases not run whole, one estimate per value")
+                    help="end (simulated s) of the cases not run whole, one estimate per value")
     ap.add_argument("--layer-min", type=float, default=23.0,
                     help="submission to the first case: the layer (22.2 min on two threads) and its storing")
     ap.add_argument("--floor-ms", type=float, default=490.0,
@@ -119,6 +138,9 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--costs", type=Path, default=None,
                     help="a bench_profile result at the paper's size whose ms per step (each β_r, fine and "
                          "normal step) replace the service run's; its contact loop replaces --floor-ms")
+    ap.add_argument("--known-ends", type=Path, nargs="*", default=[],
+                    help="bench_profile results at the paper's size whose cases ran whole: their ends replace "
+                         "--ends for those cases")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
     service = cost_model(json.loads(PROGRESS.read_text()))
@@ -127,7 +149,13 @@ def main(argv: list[str] | None = None) -> dict:
         floor_ms = measured_costs(model, json.loads(args.costs.read_text()))
     spec = yaml.safe_load(STUDY.read_text())
     order = [(c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"]]
+    ends = {key: end for key, (_, end, _) in MEASURED_ENDS.items()}
+    ran_whole = known_ends([json.loads(p.read_text()) for p in args.known_ends], float(spec["base"]["duration_s"]))
+    ends.update(ran_whole)
     out = {"model": model, "fine_phase_s": args.fine_phase_s, "costs": str(args.costs) if args.costs else None,
+           "known_ends": [{"projectile_radius_m": r, "impact_velocity_m_s": v, "beta_r": b, "end_s": round(e, 4)}
+                          for (r, v, b), e in ran_whole.items()],
+           "guessed_cases": sum(1 for c in order if c not in ends),
            "floor_ms": round(floor_ms, 1), "check": {}, "estimates": []}
     for key, (_, end, wall) in MEASURED_ENDS.items():
         out["check"][str(key)] = {"measured_min": wall, "steps_min": round(case_minutes(service[key[2]], end), 1)}
@@ -137,7 +165,7 @@ def main(argv: list[str] | None = None) -> dict:
         row = {"unmeasured_cases_end_s": end}
         for name, floor in (("", None), ("contact_loop_only_", floor_ms)):
             def minutes(case, floor=floor):
-                e = MEASURED_ENDS[case][1] if case in MEASURED_ENDS else end
+                e = ends.get(case, end)
                 steps = case_minutes(model[case[2]], e, floor, args.fine_phase_s)
                 return steps + (fixed if floor is None else 0.0)
             for label, cases in (("file_order", order), ("old_order", OLD_ORDER)):

@@ -169,6 +169,22 @@ def test_table2_estimate_reproduces_the_measured_cases_and_the_file_order_is_not
     assert measured["model"][0.2]["fine_steps_per_s"] == result["model"][0.2]["fine_steps_per_s"]
 
 
+def test_table2_estimate_takes_the_ends_of_the_cases_that_ran_whole():
+    # two whole paper-scale cases run by bench_profile (bench/results): their ends replace the guessed ones
+    whole = Path(table2_estimate.__file__).parent / "results" / "whole_cases_paper_b02.json"
+    profile = json.loads(whole.read_text())
+    guessed = table2_estimate.main(["--ends", "0.5", "1.0"])
+    known = table2_estimate.main(["--ends", "0.5", "1.0", "--known-ends", str(whole)])
+    assert guessed["guessed_cases"] == 5 and known["guessed_cases"] == 5 - len(profile["cases"])
+    assert len(known["known_ends"]) == len(profile["cases"])
+    for row_g, row_k in zip(guessed["estimates"], known["estimates"]):
+        # the machine time moves by what each known case's end changes in the model, no more
+        delta = sum(table2_estimate.case_minutes(known["model"][c["beta_r"]], c["end_s"])
+                    - table2_estimate.case_minutes(known["model"][c["beta_r"]], row_g["unmeasured_cases_end_s"])
+                    for c in known["known_ends"])
+        assert abs(row_k["machine_time_h"] - row_g["machine_time_h"] - delta / 60) <= 0.011
+
+
 def test_repeat_bench_finds_each_case_repeats_directly_and_through_the_service(redis_url):
     result = bench_repeat.main(["--layer", "2", "2", "0.9", "--duration", "0.01", "--runs", "2", "--studies", "1"])
     assert [r["runs"] for r in result["direct"]] == [2, 2] and [r["runs"] for r in result["service"]] == [1, 1]

@@ -23,39 +23,10 @@ from pathlib import Path
 
 import httpx
 
-from tests.stack import ROOT, Stack
+from tests.stack import Stack
 
-from .common import record
-
-SEED_STUDY = """
-import sys, numpy as np
-from simulations import TRIAXIAL
-from simulations.study import StudySpec, expand
-from storage import cases as cs, results, files
-from storage.db import session_scope
-from storage.studies import create_study
-n = int(sys.argv[1])
-spec = StudySpec.model_validate({"name": "load", "kind": "triaxial", "base": {"n_particles": 300},
-                                 "sweep": {"grid": {"seed": list(range(n))}}})
-with session_scope() as s:
-    study = create_study(session=s, spec=spec.model_dump(mode="json"), kind_name="triaxial",
-                         swept=spec.swept(), cases=expand(spec))
-    ids = [(c.id, c.params, c.hash) for c in study.cases]
-    print(study.id)
-x = np.linspace(0, 0.2, 400)
-for cid, params, h in ids:
-    arrays = {name: np.sin(x * (1 + cid % 7)) * 1e5 for name in TRIAXIAL.outputs}
-    arrays["axial_strain"] = x
-    ds = results.build_case_dataset(kind_name="triaxial", arrays=arrays, attrs={"peak_deviatoric_stress": 1e5,
-                                    "axial_strain_at_peak": 0.05}, params=params, case_hash=h,
-                                    provenance={"yade_version": "synthetic"})
-    rel = files.case_result_path(cid, 1)
-    checksum = results.write_dataset(rel, ds)
-    with session_scope() as s:
-        a = cs.claim_case(session=s, case_id=cid, worker="bench")
-        cs.finish_case(session=s, case_id=cid, attempt_id=a.id, outcome="done", result_path=rel,
-                       checksum=checksum, summary={"peak_deviatoric_stress": 1e5, "axial_strain_at_peak": 0.05})
-"""
+from . import synthetic
+from .common import record, wait_api
 
 
 async def _load(url: str, path: str, clients: int, requests: int) -> dict:
@@ -107,22 +78,14 @@ def main(argv: list[str] | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         stack = Stack(data_dir=Path(tmp) / "stack")
         stack.data_dir.mkdir(parents=True)
-        seeded = subprocess.run([sys.executable, "-c", SEED_STUDY, str(args.cases)], env=stack.env, cwd=ROOT,
-                                capture_output=True, text=True, check=True)
-        sid = int(seeded.stdout.split()[0])
+        sid, _ = synthetic.seed_into(stack.env, "load", {"seed": list(range(args.cases))}, {"n_particles": 300})
         if args.workers > 1:
             stack._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
                                  "--port", str(stack.port), "--workers", str(args.workers)])
         else:
             stack.start_api()
         try:
-            deadline = time.monotonic() + 30
-            while time.monotonic() < deadline:
-                try:
-                    httpx.get(f"{stack.url}/api/studies/{sid}", timeout=2).raise_for_status()
-                    break
-                except httpx.HTTPError:
-                    time.sleep(0.2)
+            wait_api(stack, f"/api/studies/{sid}")
             use_wrk = args.tool == "wrk" or (args.tool == "auto" and shutil.which("wrk"))
             result = {"cases": args.cases, "clients": args.clients, "cpus": os.cpu_count(),
                       "api_workers": args.workers}

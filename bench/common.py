@@ -9,6 +9,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import httpx
+
 from core.config import get_settings
 from simulations import get_kind
 from simulations.runner import child_env, command, write_job
@@ -17,6 +19,19 @@ from tests.stack import Stack  # the same real stack the tests use: worker + API
 
 def start_stack(workdir: Path, **env: str) -> Stack:
     return Stack(data_dir=workdir / "stack", extra_env=env).start()
+
+
+def wait_api(stack: Stack, path: str = "/api/kinds", timeout: float = 30) -> None:
+    """Until the stack's API answers path (a stack started without a worker is never 'healthy')."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            httpx.get(f"{stack.url}{path}", timeout=2).raise_for_status()
+            return
+        except httpx.HTTPError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
 
 
 def direct_env(threads: int = 1) -> dict[str, str]:

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order,
-                   bench_order_probe, bench_overhead, bench_profile, bench_renewal, bench_repeat, bench_scaling,
-                   bench_sharing, bench_threads, table2_estimate)
+                   bench_order_probe, bench_overhead, bench_pages, bench_profile, bench_renewal, bench_repeat,
+                   bench_scaling, bench_sharing, bench_threads, table2_estimate)
 
 pytestmark = pytest.mark.slow
 
@@ -42,6 +42,17 @@ def test_threads_scaling_and_load_run(tmp_path, redis_url):
     load = bench_api_load.main(["--cases", "20", "--clients", "4", "--requests", "40", "--seconds", "1"])
     assert load["get_study"]["requests"] >= 40 and load["dataset_build_s"] > 0
     assert load["get_study"].get("non_2xx", 0) == 0
+
+
+def test_pages_bench_times_every_page_and_answer():
+    from tests.browser import available
+
+    result = bench_pages.main(["--side", "2", "--visits", "2", *([] if available() else ["--no-browser"])])
+    assert result["cases"] == 4 and len(result["http"]) == 12
+    assert all(0 < t["median_ms"] and 0 < t["first_ms"] for t in result["http"].values())
+    if available():
+        assert set(result["browser"]) == {"studies", "study", "case", "new"}
+        assert all(0 < p["ready_ms"] <= p["max_ready_ms"] for p in result["browser"].values())
 
 
 def test_deposition_and_impact_scaling_run(tmp_path):

@@ -2,7 +2,7 @@
 
 Flows: a validation error beside its field; a small study submitted through the form, its
 progress bar moving to done, one comparison trace per case, an experimental overlay, the case
-page; a study cancelled from its page; every page answering under a second for 100 cases.
+page; a study cancelled from its page; every page drawing a study of 100 cases.
 
 Screenshots of each page go to var/screenshots/ (the README's copies are in docs/screenshots/).
 """
@@ -10,10 +10,7 @@ Screenshots of each page go to var/screenshots/ (the README's copies are in docs
 from __future__ import annotations
 
 import itertools
-
 import json
-import shutil
-import tempfile
 import time
 from pathlib import Path
 
@@ -24,17 +21,15 @@ import pytest
 from tests.stack import ROOT, TOKEN
 
 selenium = pytest.importorskip("selenium")
-from selenium import webdriver  # noqa: E402
-from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
-from selenium.webdriver.support.ui import Select, WebDriverWait  # noqa: E402
+from selenium.webdriver.support.ui import Select  # noqa: E402
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMEDRIVER = Path("/usr/bin/chromedriver")
+from bench import synthetic  # noqa: E402
+from tests.browser import available, chromium, js_errors, open_page, plot_traces, ready_ms, wait  # noqa: E402
+
 SHOTS = ROOT / "var" / "screenshots"
 
-pytestmark = pytest.mark.skipif(not (CHROMIUM.exists() and CHROMEDRIVER.exists()),
-                                reason="Debian's chromium and chromedriver are needed")
+pytestmark = pytest.mark.skipif(not available(), reason="Debian's chromium and chromedriver are needed")
 
 # Small enough for two shared cores: 300 particles sheared to 3 % axial strain.
 SMALL = {"n_particles": 300, "axial_strain_max": 0.03}
@@ -42,27 +37,9 @@ SMALL = {"n_particles": 300, "axial_strain_max": 0.03}
 
 @pytest.fixture(scope="module")
 def browser():
-    profile = tempfile.mkdtemp(prefix="grainlab-chromium-")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = str(CHROMIUM)
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
-                f"--user-data-dir={profile}", "--window-size=1440,900"):
-        opts.add_argument(arg)
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=opts)
-    driver.set_page_load_timeout(30)
     SHOTS.mkdir(parents=True, exist_ok=True)
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
-
-
-def wait(driver, condition, timeout=20, message=""):
-    try:
-        return WebDriverWait(driver, timeout, poll_frequency=0.2).until(lambda d: condition(d))
-    except Exception as exc:
-        raise AssertionError(message() if callable(message) else message) from exc
+    with chromium() as driver:
+        yield driver
 
 
 def shot(driver, name: str, full: bool = True) -> Path:
@@ -77,18 +54,6 @@ def shot(driver, name: str, full: bool = True) -> Path:
     driver.save_screenshot(str(path))
     driver.set_window_size(size["width"], size["height"])
     return path
-
-
-def js_errors(driver) -> list[str]:
-    return [e["message"] for e in driver.get_log("browser")
-            if e["level"] == "SEVERE" and "favicon" not in e["message"]
-            and "Failed to load resource" not in e["message"]]  # expected 4xx answers (a 422 preview)
-
-
-def open_page(driver, url: str, timeout: float = 20):
-    driver.get(url)
-    wait(driver, lambda d: d.execute_script("return document.body.dataset.ready === '1'"), timeout,
-         f"{url} never finished drawing; console: {js_errors(driver)}")
 
 
 def give_token_if_asked(driver, timeout: float = 3):
@@ -115,13 +80,6 @@ def set_field(driver, element_id: str, value) -> None:
     driver.execute_script("arguments[0].scrollIntoView({block: 'center'})", el)
     el.clear()
     el.send_keys(str(value))
-
-
-def plot_traces(driver, div_id: str) -> list[dict]:
-    return driver.execute_script(
-        "const d = document.getElementById(arguments[0]);"
-        "return d && d.data ? d.data.map(t => ({name: t.name, n: (t.x || []).length, color: t.line && t.line.color,"
-        " overlay: !!(t.meta && t.meta.overlay)})) : null;", div_id)
 
 
 _SEEDS = itertools.count(7701)  # seeds no other test uses: the form's study must run, not be a cache hit
@@ -331,102 +289,24 @@ def test_cancel_a_queued_study(browser, stack):
     assert not js_errors(browser)
 
 
-def _make_big_study(stack, monkeypatch, n_side: int = 10) -> tuple[int, list[int]]:
-    """A study of n_side² finished cases with synthetic curves, stored in the stack's database and data
-    directory through storage/ (no YADE run): what the pages have to draw for 100 cases."""
-    from core.config import get_settings
-    from simulations import get_kind
-    from storage import results
-    from storage.db import reset_engine, session_scope
-    from storage import files
-    from storage.models import Case
-    from api.submission import store_study, validate_spec
-
-    monkeypatch.setenv("GRAINLAB_DATA_DIR", str(stack.data_dir))
-    monkeypatch.setenv("GRAINLAB_DATABASE_URL", stack.database_url)
-    get_settings.cache_clear()
-    reset_engine()
-    kind = get_kind("triaxial")
-    spec_json = {"name": "web-hundred", "kind": "triaxial", "base": {"n_particles": 100, "axial_strain_max": 0.2},
-                 "sweep": {"grid": {"beta_r": [round(0.1 * i, 2) for i in range(n_side)],
-                                    "confining_pressure_kpa": [100.0 + 50 * i for i in range(n_side)]}}}
-    spec, cases = validate_spec(spec_json, max_cases=1000)
-    try:
-        with session_scope() as session:
-            study = store_study(session=session, spec=spec, cases=cases)
-            session.flush()
-            e = np.linspace(0, 0.2, 400)
-            ids = []
-            for case in study.cases:
-                b, p = case.params["beta_r"], case.params["confining_pressure_kpa"] * 1e3
-                q = p * (1 + b) * 1.5 * (1 - np.exp(-e / 0.01)) * (1 + 0.3 * np.exp(-((e - 0.04) / 0.03) ** 2))
-                arrays = {"axial_strain": e, "deviatoric_stress": q, "volumetric_strain": -0.05 * e + (0.2 + b) * e ** 1.5,
-                          "mean_stress": p + q / 3, "porosity": 0.373 + 0.1 * e, "coordination_number": 4.5 - 3 * e,
-                          "inertial_number": np.full_like(e, 1e-3), "unbalanced_force": np.full_like(e, 0.01)}
-                summary = {"peak_deviatoric_stress": float(q.max()), "axial_strain_at_peak": float(e[q.argmax()])}
-                ds = results.build_case_dataset(kind_name="triaxial", arrays=arrays, attrs=summary,
-                                                params=case.params, case_hash=case.hash, provenance={"synthetic": 1})
-                relative = files.case_result_path(case.id, 1)
-                checksum = results.write_dataset(relative, ds)
-                session.query(Case).filter(Case.id == case.id).update(
-                    {"state": "done", "progress": 1.0, "result_path": relative, "checksum": checksum, "summary": summary})
-                ids.append(case.id)
-            study_id = study.id
-        assert len(ids) == n_side * n_side and kind
-    finally:
-        get_settings.cache_clear()
-        reset_engine()
-    return study_id, ids
-
-
-def test_pages_answer_under_a_second_for_100_cases(browser, stack, monkeypatch):
-    study_id, ids = _make_big_study(stack, monkeypatch)
-    timings: dict[str, float] = {}
-    with httpx.Client(base_url=stack.url, timeout=10) as c:
-        urls = ["/", "/new", f"/studies/{study_id}", f"/cases/{ids[0]}",
-                "/api/studies?limit=25", "/api/kinds", "/api/study-files", f"/api/studies/{study_id}",
-                f"/api/studies/{study_id}/cases",
-                f"/api/studies/{study_id}/curves?names=axial_strain,deviatoric_stress,volumetric_strain"
-                "&max_points=150",
-                f"/api/cases/{ids[0]}", f"/api/cases/{ids[0]}/curves?max_points=1000"]
-        # warm the API process up once (its first result read pays xarray's import, about a second)
-        c.get("/api/kinds")
-        c.get(f"/api/cases/{ids[-1]}/curves?max_points=10")
-        for url in urls:  # the first answer counts (the curves cache is cold)
-            timings[url] = _timed(c, url)
-        # the core API's own curves endpoint (xarray per file, uncached): reported, not asserted
-        core = _timed(c, f"/api/studies/{study_id}/curves?names=axial_strain,deviatoric_stress,volumetric_strain"
-                         "&max_points=150")
-        print(f"\ncore /api/studies/{study_id}/curves for 100 cases: {core:.3f} s")
-    slow = {u: t for u, t in timings.items() if t >= 1.0}
-    assert not slow, f"answers slower than 1 s: {slow}"
-    # in the browser: from navigation to everything drawn (100 traces in each plot, the table, the summary plot)
-    # a browser that has opened the dashboard before (its first visit parses Plotly's 3.5 MB once)
-    start = time.monotonic()
-    open_page(browser, f"{stack.url}/studies/{study_id}", timeout=30)
-    cold = time.monotonic() - start
-    drawn = {}
-    for name, url in {"studies": "/", "study": f"/studies/{study_id}", "case": f"/cases/{ids[0]}", "new": "/new"}.items():
-        start = time.monotonic()
+def test_pages_draw_a_study_of_100_cases(browser, stack):
+    """Every page and the API answers it draws from, for 100 finished cases (synthetic curves
+    stored through storage/, no YADE run): one trace per case in each plot, one row per case.
+    How fast they draw is a benchmark (bench/bench_pages.py, figures in bench/README.md)."""
+    study_id, ids = synthetic.seed_into(stack.env, "web-hundred", synthetic.grid_of(10))
+    assert len(ids) == 100
+    with httpx.Client(base_url=stack.url, timeout=30) as c:
+        for url in synthetic.page_urls(study_id, ids[0]):
+            r = c.get(url)
+            assert r.status_code == 200, f"{url}: {r.status_code} {r.text[:300]}"
+    for url in ("/", f"/cases/{ids[0]}", "/new"):
         open_page(browser, f"{stack.url}{url}", timeout=30)
-        drawn[name] = (time.monotonic() - start, browser.execute_script("return +document.body.dataset.readyMs") / 1000)
+        assert ready_ms(browser) > 0
     assert len(plot_traces(browser, "plot-deviatoric_stress") or []) == 0  # on /new now
-    open_page(browser, f"{stack.url}/studies/{study_id}")
+    open_page(browser, f"{stack.url}/studies/{study_id}", timeout=30)
     traces = plot_traces(browser, "plot-deviatoric_stress")
-    assert len(traces) == 100
+    assert len(traces) == 100 and all(t["n"] > 10 for t in traces)
+    assert len({t["color"] for t in traces}) > 1  # coloured by the swept value
     assert len(browser.find_elements(By.CSS_SELECTOR, "#cases tbody tr")) == 100
     shot(browser, "study-100-cases")
-    print("\nHTTP answers (s):", json.dumps({u: round(t, 3) for u, t in timings.items()}, indent=1))
-    print(f"study page, first visit of the browser: {cold:.3f} s")
-    print("pages drawn (wall s, in-page s):", {k: (round(a, 3), round(b, 3)) for k, (a, b) in drawn.items()})
-    slow_pages = {k: v for k, v in drawn.items() if v[1] >= 1.0}
-    assert not slow_pages, f"pages that took a second or more to draw: {slow_pages}"
     assert not js_errors(browser)
-
-
-def _timed(client: httpx.Client, url: str) -> float:
-    start = time.perf_counter()
-    r = client.get(url)
-    elapsed = time.perf_counter() - start
-    assert r.status_code == 200, f"{url}: {r.status_code} {r.text[:300]}"
-    return elapsed

@@ -9,6 +9,9 @@ DURATION ?= 0.5
 DEPOSITION ?= packed
 RUNS ?= 3
 PYTEST_ARGS ?=
+# test files run on this many pytest-xdist processes, one file's tests together (they share its
+# fixtures: a module's YADE layers are made once); half the suite waits on stacks, not on the cores
+TEST_JOBS ?= 2
 
 export GRAINLAB_PORT := $(PORT)
 
@@ -35,7 +38,7 @@ test-deps: install
 	@bin/test-services
 
 test: test-deps
-	.venv/bin/python -m pytest $(PYTEST_ARGS)
+	.venv/bin/python -m pytest -n $(TEST_JOBS) --dist loadfile $(PYTEST_ARGS)
 
 # Run tests/reliability/ RUNS times against real processes and write the table in docs/reliability.md.
 reliability: test-deps

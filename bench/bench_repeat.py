@@ -98,22 +98,23 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     base = {"layer_size_m": list(args.layer), "duration_s": args.duration,
             "projectile_radius_m": args.projectile_radius}
     cases = [parse_assignments(c.split()) for c in args.cases]
-    work = Path(tempfile.mkdtemp(prefix="grainlab-repeat-"))
-    layer = work / "layer.yade.gz"
-    prep = run_direct("impact", base, work, mode="prepare", specimen=layer)
-    jobs = [(i, case) for _ in range(args.runs) for i, case in enumerate(cases)]
-    with ThreadPoolExecutor(2) as pool:
-        done = list(pool.map(lambda job: (job[0], direct_run(base, job[1], work, layer)), jobs))
-    result: dict[str, Any] = {
-        "layer_size_m": list(args.layer), "particles": prep["meta"].get("particle_count"),
-        "duration_s": args.duration,
-        "direct": [summary(args.cases[i], [r for j, r in done if j == i]) for i in range(len(cases))]}
-    if args.studies:
-        rows = service_runs(base, cases, work / "stack", args.studies, recorded_names(work))
-        result["service"] = [summary(args.cases[i], [row[i] for row in rows]) for i in range(len(cases))]
-        # the service runs the same script on the same layer: the same figures as by hand
-        result["service_matches_direct"] = all(
-            s["digests"] == d["digests"] for s, d in zip(result["service"], result["direct"]))
+    with tempfile.TemporaryDirectory(prefix="grainlab-repeat-") as tmp:
+        work = Path(tmp)
+        layer = work / "layer.yade.gz"
+        prep = run_direct("impact", base, work, mode="prepare", specimen=layer)
+        jobs = [(i, case) for _ in range(args.runs) for i, case in enumerate(cases)]
+        with ThreadPoolExecutor(2) as pool:
+            done = list(pool.map(lambda job: (job[0], direct_run(base, job[1], work, layer)), jobs))
+        result: dict[str, Any] = {
+            "layer_size_m": list(args.layer), "particles": prep["meta"].get("particle_count"),
+            "duration_s": args.duration,
+            "direct": [summary(args.cases[i], [r for j, r in done if j == i]) for i in range(len(cases))]}
+        if args.studies:
+            rows = service_runs(base, cases, work / "stack", args.studies, recorded_names(work))
+            result["service"] = [summary(args.cases[i], [row[i] for row in rows]) for i in range(len(cases))]
+            # the service runs the same script on the same layer: the same figures as by hand
+            result["service_matches_direct"] = all(
+                s["digests"] == d["digests"] for s, d in zip(result["service"], result["direct"]))
     record(result, args.out)
     return result
 

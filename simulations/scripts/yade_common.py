@@ -16,7 +16,9 @@ simulations/ROLLING_LAW.md), and small measurement helpers.
 import hashlib
 import json
 import math
+import atexit
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -30,6 +32,11 @@ from yade import pack, utils  # noqa: F401
 from yade.minieigenHP import Vector3  # not exported by `from yade import *`
 
 SCRIPT_FORMAT_VERSION = "1"
+
+# YADE makes a scratch directory /tmp/yade-XXXXXX when it starts and removes it only when its own
+# shell ends (O.exitNoBacktrace); a `yade -x` script ends by sys.exit, which skips that and left one
+# empty directory in /tmp per case. Python's exit handlers do run: remove it there.
+atexit.register(shutil.rmtree, os.path.dirname(O.tmpFilename()), True)
 
 EXIT_DIVERGED = 3
 EXIT_BAD_INPUT = 2

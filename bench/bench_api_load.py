@@ -16,17 +16,12 @@ import re
 import shutil
 import statistics
 import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
 import httpx
 
-from tests.stack import Stack
-
-from . import synthetic
-from .common import record, wait_api
+from .common import record, synthetic_api
 
 
 async def _load(url: str, path: str, clients: int, requests: int) -> dict:
@@ -75,34 +70,23 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--seconds", type=float, default=10.0, help="wrk: seconds per endpoint")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        stack = Stack(data_dir=Path(tmp) / "stack")
-        stack.data_dir.mkdir(parents=True)
-        sid, _ = synthetic.seed_into(stack.env, "load", {"seed": list(range(args.cases))}, {"n_particles": 300})
-        if args.workers > 1:
-            stack._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
-                                 "--port", str(stack.port), "--workers", str(args.workers)])
-        else:
-            stack.start_api()
-        try:
-            wait_api(stack, f"/api/studies/{sid}")
-            use_wrk = args.tool == "wrk" or (args.tool == "auto" and shutil.which("wrk"))
-            result = {"cases": args.cases, "clients": args.clients, "cpus": os.cpu_count(),
-                      "api_workers": args.workers}
-            for name, path in (("get_study", f"/api/studies/{sid}"), ("get_cases", f"/api/studies/{sid}/cases")):
-                if use_wrk:
-                    result[name] = _wrk(stack.url, path, args.clients, args.seconds)
-                else:
-                    n = args.requests if name == "get_study" else max(args.clients, args.requests // 20)
-                    result[name] = {"tool": "httpx", **asyncio.run(_load(stack.url, path, args.clients, n))}
-            t0 = time.perf_counter()
-            httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
-            result["dataset_build_s"] = round(time.perf_counter() - t0, 2)
-            t0 = time.perf_counter()
-            httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
-            result["dataset_cached_s"] = round(time.perf_counter() - t0, 3)
-        finally:
-            stack.stop_all()
+    with synthetic_api("load", {"seed": list(range(args.cases))}, {"n_particles": 300},
+                       api_workers=args.workers) as (stack, sid, _):
+        use_wrk = args.tool == "wrk" or (args.tool == "auto" and shutil.which("wrk"))
+        result = {"cases": args.cases, "clients": args.clients, "cpus": os.cpu_count(),
+                  "api_workers": args.workers}
+        for name, path in (("get_study", f"/api/studies/{sid}"), ("get_cases", f"/api/studies/{sid}/cases")):
+            if use_wrk:
+                result[name] = _wrk(stack.url, path, args.clients, args.seconds)
+            else:
+                n = args.requests if name == "get_study" else max(args.clients, args.requests // 20)
+                result[name] = {"tool": "httpx", **asyncio.run(_load(stack.url, path, args.clients, n))}
+        t0 = time.perf_counter()
+        httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
+        result["dataset_build_s"] = round(time.perf_counter() - t0, 2)
+        t0 = time.perf_counter()
+        httpx.get(f"{stack.url}/api/studies/{sid}/dataset.nc", timeout=600).raise_for_status()
+        result["dataset_cached_s"] = round(time.perf_counter() - t0, 3)
     record(result, args.out)
     return result
 

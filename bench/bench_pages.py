@@ -4,26 +4,23 @@ each page and each API answer it draws from takes, over HTTP and in a real headl
     .venv/bin/python -m bench.bench_pages --side 10 --visits 5
 
 A study of side × side finished cases (synthetic curves, bench/synthetic.py) on a throwaway
-stack (API only, SQLite). HTTP: the first answer of each URL (its caches cold) and the median
-of the next ones. Browser: from navigation to the page's data-ready (every plot, table and
-summary drawn), wall and as the page measured it, median over the visits after a first visit
-that parses Plotly once.
+stack (API only, SQLite: bench.common.synthetic_api). HTTP: the first answer of each URL (its
+caches cold) and the median of the next ones. Browser: from navigation to the page's data-ready
+(every plot, table and summary drawn), wall and as the page measured it, median over the visits
+after a first visit that parses Plotly once.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import tempfile
 import time
 from pathlib import Path
 
 import httpx
 
-from tests.stack import Stack
-
 from . import synthetic
-from .common import record, wait_api
+from .common import record, synthetic_api
 
 
 def _answer_s(client: httpx.Client, url: str) -> float:
@@ -71,20 +68,12 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--no-browser", action="store_true")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        stack = Stack(data_dir=Path(tmp) / "stack")
-        stack.data_dir.mkdir(parents=True)
-        study_id, ids = synthetic.seed_into(stack.env, "pages", synthetic.grid_of(args.side))
-        stack.start_api()
-        try:
-            wait_api(stack)
-            result = {"cases": len(ids), "visits": args.visits,
-                      "http": _http(stack.url, synthetic.page_urls(study_id, ids[0]), args.visits)}
-            if not args.no_browser:
-                pages = {"studies": "/", "study": f"/studies/{study_id}", "case": f"/cases/{ids[0]}", "new": "/new"}
-                result["browser"] = _browser(stack.url, pages, args.visits)
-        finally:
-            stack.stop_all()
+    with synthetic_api("pages", synthetic.grid_of(args.side)) as (stack, study_id, ids):
+        result = {"cases": len(ids), "visits": args.visits,
+                  "http": _http(stack.url, synthetic.page_urls(study_id, ids[0]), args.visits)}
+        if not args.no_browser:
+            pages = {"studies": "/", "study": f"/studies/{study_id}", "case": f"/cases/{ids[0]}", "new": "/new"}
+            result["browser"] = _browser(stack.url, pages, args.visits)
     record(result, args.out)
     return result
 

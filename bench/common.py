@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +17,9 @@ import httpx
 from core.config import get_settings
 from simulations import get_kind
 from simulations.runner import child_env, command, write_job
-from tests.stack import Stack  # the same real stack the tests use: worker + API as child processes
+from tests.stack import Stack, wait_for  # the same real stack the tests use: worker + API as child processes
+
+from . import synthetic
 
 
 def start_stack(workdir: Path, **env: str) -> Stack:
@@ -23,15 +28,33 @@ def start_stack(workdir: Path, **env: str) -> Stack:
 
 def wait_api(stack: Stack, path: str = "/api/kinds", timeout: float = 30) -> None:
     """Until the stack's API answers path (a stack started without a worker is never 'healthy')."""
-    deadline = time.monotonic() + timeout
-    while True:
+    def answers() -> bool:
         try:
-            httpx.get(f"{stack.url}{path}", timeout=2).raise_for_status()
-            return
+            return httpx.get(f"{stack.url}{path}", timeout=2).is_success
         except httpx.HTTPError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.2)
+            return False
+    wait_for(answers, timeout, f"{stack.url}{path} answering", step=0.2)
+
+
+@contextmanager
+def synthetic_api(name: str, grid: dict[str, list], base: dict[str, Any] | None = None,
+                  api_workers: int = 1) -> Iterator[tuple[Stack, int, list[int]]]:
+    """A throwaway stack serving only its API (SQLite, no worker) with a study of finished cases
+    with synthetic curves (bench/synthetic.py): (the stack, the study's id, its case ids)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        stack = Stack(data_dir=Path(tmp) / "stack")
+        stack.data_dir.mkdir(parents=True)
+        study_id, ids = synthetic.seed_into(stack.env, name, grid, base)
+        if api_workers > 1:
+            stack._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
+                                 "--port", str(stack.port), "--workers", str(api_workers)])
+        else:
+            stack.start_api()
+        try:
+            wait_api(stack, f"/api/studies/{study_id}")
+            yield stack, study_id, ids
+        finally:
+            stack.stop_all()
 
 
 def direct_env(threads: int = 1) -> dict[str, str]:

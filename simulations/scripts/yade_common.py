@@ -13,10 +13,10 @@ scenes), the Table-1 contact law (CohFrictMat + the rolling-law mapping, see
 simulations/ROLLING_LAW.md), and small measurement helpers.
 """
 
+import atexit
 import hashlib
 import json
 import math
-import atexit
 import os
 import shutil
 import sys

@@ -85,11 +85,13 @@ def test_profile_bench_accounts_for_the_wall_time():
     assert [p["phase"] for p in phases] == ["prepare", "impact", "impact"]
     for p in phases:
         assert p["steps"] > 0 and p["particle_steps_per_s"] > 0
-        # the engines' times and the rest add up to the phase's wall time, the contact
-        # loop the largest engine (YADE's own timings, O.timingEnabled)
+        # the engines' times and the rest add up to the phase's wall time (YADE's own timings,
+        # O.timingEnabled). Which engine costs most is a figure of the paper-scale runs in
+        # bench/README.md, not of this layer of a few hundred grains: here the Python impulse
+        # engine and the contact loop are of a size, and a loaded machine swaps them.
         assert sum(p["share"].values()) == pytest.approx(1.0, abs=0.01)
         engines = {k: v for k, v in p["share"].items() if k not in ("other", "renewals")}
-        assert max(engines, key=engines.get) == "InteractionLoop", p["share"]
+        assert {"InteractionLoop", "newton"} <= set(engines), p["share"]   # timed, so above zero
     # the contact ledger only walks the contacts with rolling resistance, inside the
     # engine that calls it
     b0, b02 = (c["phases"][0] for c in result["cases"])

@@ -196,6 +196,14 @@ def test_table2_estimate_takes_the_ends_of_the_cases_that_ran_whole():
                     - table2_estimate.case_minutes(known["model"][c["beta_r"]], row_g["unmeasured_cases_end_s"])
                     for c in known["known_ends"])
         assert abs(row_k["machine_time_h"] - row_g["machine_time_h"] - delta / 60) <= 0.011
+    # with every whole run in bench/results each of Table 2's cases has its end: nothing is left
+    # for --ends to guess, so the estimate no longer depends on it
+    runs = [str(whole.parent / n) for n in ("whole_cases_paper_b02.json", "whole_cases_paper_b0.json",
+                                            "whole_case_paper_test2_b02.json")]
+    every = table2_estimate.main(["--ends", "0.5", "1.0", "--known-ends", *runs])
+    assert every["guessed_cases"] == 0
+    soon, late = ({k: v for k, v in row.items() if k != "unmeasured_cases_end_s"} for row in every["estimates"])
+    assert soon == late
 
 
 def test_repeat_bench_finds_each_case_repeats_directly_and_through_the_service(redis_url):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -45,11 +44,7 @@ def synthetic_api(name: str, grid: dict[str, list], base: dict[str, Any] | None 
         stack = Stack(data_dir=Path(tmp) / "stack")
         stack.data_dir.mkdir(parents=True)
         study_id, ids = synthetic.seed_into(stack.env, name, grid, base)
-        if api_workers > 1:
-            stack._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
-                                 "--port", str(stack.port), "--workers", str(api_workers)])
-        else:
-            stack.start_api()
+        stack.start_api(workers=api_workers)
         try:
             wait_api(stack, f"/api/studies/{study_id}")
             yield stack, study_id, ids

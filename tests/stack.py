@@ -87,9 +87,12 @@ class Stack:
                                   "--concurrency=1", "--prefetch-multiplier=1", "-Q", self.queue,
                                   "--hostname", f"{name}-{self.queue}@%h", "--without-gossip", "--without-mingle"])
 
-    def start_api(self) -> subprocess.Popen:
+    def start_api(self, workers: int = 1) -> subprocess.Popen:
+        """uvicorn serving the API; workers > 1: that many processes on the one port (as bin/stack's
+        GRAINLAB_API_WORKERS)."""
+        more = ["--workers", str(workers)] if workers > 1 else []
         return self._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
-                                   "--port", str(self.port)])
+                                   "--port", str(self.port), *more])
 
     def stop(self, name: str, sig: int = signal.SIGTERM) -> None:
         proc = self.procs.pop(name, None)

@@ -48,7 +48,8 @@ def test_help_documents_exit_codes():
 
 @pytest.mark.parametrize("name,n_cases", [("demo-triaxial.yaml", 2), ("paper-triaxial.yaml", 6),
                                           ("calibration-triaxial.yaml", 16), ("demo-impact.yaml", 4),
-                                          ("paper-impact.yaml", 8), ("validation-impact.yaml", 8)])
+                                          ("paper-impact.yaml", 8), ("paper-impact-fast.yaml", 8),
+                                          ("validation-impact.yaml", 8)])
 def test_validate_study_files_offline(name, n_cases):
     dead = f"http://127.0.0.1:{free_port()}"  # offline: no API involved
     out = run("validate", f"studies/{name}", url=dead)
@@ -74,6 +75,20 @@ def test_paper_impact_study_is_table2_with_the_long_cases_first():
     tests = {(0.5, 10.0), (0.7, 10.0), (0.5, 20.0), (0.5, 16.6)}
     assert sorted(cases) == sorted((r, v, b) for r, v in tests for b in (0.0, 0.2))
     assert [b for _, _, b in cases] == [0.2] * 4 + [0.0] * 4
+
+
+def test_paper_impact_fast_study_is_table2_at_the_stable_time_step():
+    """The same layer and eight cases as paper-impact.yaml, without the fine phase: the one
+    difference is fine_phase_s 0 (bench/README.md, "Full scale")."""
+    default, fast = (yaml.safe_load((ROOT / f"studies/{name}").read_text())
+                     for name in ("paper-impact.yaml", "paper-impact-fast.yaml"))
+    assert fast["base"] == {**default["base"], "fine_phase_s": 0.0}
+    assert "fine_phase_s" not in default["base"]
+
+    def tests(spec):
+        return sorted((c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"])
+    assert tests(fast) == tests(default)
+    assert [c["beta_r"] for c in fast["sweep"]["cases"]] == [0.2] * 4 + [0.0] * 4
 
 
 def test_validate_invalid_file_names_field_and_range(tmp_path):

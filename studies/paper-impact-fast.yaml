@@ -2,11 +2,12 @@
 # YADE's stable time step from the release on (fine_phase_s 0: no fine phase).
 # The fine phase (a time step 0.12 of the stable one for the first 0.1 s) is there for
 # the energy balance Ē only: YADE counts friction work to first order in the time step.
-# Without it a case takes about 2.4x fewer steps; the force peaks and the lag of the
-# bottom force are the same within 0.5 %, max |Ē| grows from 3-5 % to about 8-11 %, and
-# the final penetration, which comes from a slow, chaotic sinking, moves as much as it
-# does from one layer to another (bench/README.md, "The impact's fine phase" and
-# "Full scale"). For Table 2's forces and penetrations; Fig 5's Ē wants paper-impact.yaml.
+# Without it a case takes 2.0-2.7x fewer steps. On one 8,340-grain layer the force peaks
+# and the bottom force's lag stayed within 0.5 %; at the paper's size (214,000 grains,
+# the whole study through the service in 110 min on 2 cores, against 2.95 h estimated
+# for paper-impact.yaml) every ordering of the paper held, and max |Ē| was 5-12 %
+# instead of 2-5 % (bench/README.md, "Full scale"). For Table 2's forces and
+# penetrations; Fig 5's Ē wants paper-impact.yaml.
 name: paper-impact-fast
 kind: impact
 description: Table 2 of Zhang et al. (2014), paper scale, at the stable time step (no fine phase)

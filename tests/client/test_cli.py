@@ -59,8 +59,17 @@ def test_validate_study_files_offline(name, n_cases):
     assert data["ok"] and data["n_cases"] == n_cases
 
 
+def study_file(name: str) -> dict:
+    return yaml.safe_load((ROOT / "studies" / name).read_text())
+
+
+def table2_cases(spec: dict) -> list[tuple[float, float, float]]:
+    """A Table 2 study's cases as (R_b, V, β_r), in the file's order."""
+    return [(c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"]]
+
+
 def test_paper_study_is_fig3():
-    spec = yaml.safe_load((ROOT / "studies/paper-triaxial.yaml").read_text())
+    spec = study_file("paper-triaxial.yaml")
     assert spec["base"]["n_particles"] == 10000
     assert spec["sweep"]["grid"] == {"confining_pressure_kpa": [99, 200, 300], "beta_r": [0.0, 0.2]}
 
@@ -69,9 +78,9 @@ def test_paper_impact_study_is_table2_with_the_long_cases_first():
     """Table 2's four (R_b, V) tests, each with and without rolling resistance, on the paper's
     layer. The cases with rolling resistance come first: the workers take a study's cases in
     its order, and those are the longest (bench/README.md, "Full scale")."""
-    spec = yaml.safe_load((ROOT / "studies/paper-impact.yaml").read_text())
+    spec = study_file("paper-impact.yaml")
     assert spec["base"]["layer_size_m"] == [20.0, 20.0, 3.89]
-    cases = [(c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"]]
+    cases = table2_cases(spec)
     tests = {(0.5, 10.0), (0.7, 10.0), (0.5, 20.0), (0.5, 16.6)}
     assert sorted(cases) == sorted((r, v, b) for r, v in tests for b in (0.0, 0.2))
     assert [b for _, _, b in cases] == [0.2] * 4 + [0.0] * 4
@@ -80,15 +89,12 @@ def test_paper_impact_study_is_table2_with_the_long_cases_first():
 def test_paper_impact_fast_study_is_table2_at_the_stable_time_step():
     """The same layer and eight cases as paper-impact.yaml, without the fine phase: the one
     difference is fine_phase_s 0 (bench/README.md, "Full scale")."""
-    default, fast = (yaml.safe_load((ROOT / f"studies/{name}").read_text())
-                     for name in ("paper-impact.yaml", "paper-impact-fast.yaml"))
+    default, fast = study_file("paper-impact.yaml"), study_file("paper-impact-fast.yaml")
     assert fast["base"] == {**default["base"], "fine_phase_s": 0.0}
     assert "fine_phase_s" not in default["base"]
-
-    def tests(spec):
-        return sorted((c["projectile_radius_m"], c["impact_velocity_m_s"], c["beta_r"]) for c in spec["sweep"]["cases"])
-    assert tests(fast) == tests(default)
-    assert [c["beta_r"] for c in fast["sweep"]["cases"]] == [0.2] * 4 + [0.0] * 4
+    cases = table2_cases(fast)
+    assert sorted(cases) == sorted(table2_cases(default))
+    assert [b for _, _, b in cases] == [0.2] * 4 + [0.0] * 4
 
 
 def test_validate_invalid_file_names_field_and_range(tmp_path):

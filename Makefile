@@ -15,7 +15,7 @@ TEST_JOBS ?= 2
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test up down status install test-deps validate-triaxial validate-impact reliability clean
+.PHONY: demo test test-budget up down status install test-deps validate-triaxial validate-impact reliability clean
 
 install:
 	@bin/stack install
@@ -39,6 +39,14 @@ test-deps: install
 
 test: test-deps
 	.venv/bin/python -m pytest -n $(TEST_JOBS) --dist loadfile $(PYTEST_ARGS)
+
+# The whole suite with each test's wall and CPU time recorded, then the table per test file
+# (tests/README.md); GNU time gives the totals of pytest and all its children.
+test-budget: test-deps
+	rm -rf var/test-budget
+	GRAINLAB_TEST_BUDGET=var/test-budget /usr/bin/time -f "suite: %e s wall, %U s user, %S s system" \
+	  .venv/bin/python -m pytest -n $(TEST_JOBS) --dist loadfile $(PYTEST_ARGS) || true
+	.venv/bin/python -m tests.budget var/test-budget
 
 # Run tests/reliability/ RUNS times against real processes and write the table in docs/reliability.md.
 reliability: test-deps

@@ -93,3 +93,9 @@ def auth() -> dict[str, str]:
 
 
 os.environ.setdefault("GRAINLAB_ENVIRONMENT", "test")
+
+
+def pytest_configure(config):
+    from tests import budget
+
+    budget.register(config)

@@ -43,7 +43,8 @@ def parse_layer(item: str) -> tuple[list[float], Path]:
 
 
 def valgrind_prefix(out_file: Path) -> list[str]:
-    return ["valgrind", "--tool=callgrind", "--collect-atstart=no", "--toggle-collect=*Scene::moveToNextTimeStep*",
+    # --trace-children: the launcher may be a wrapper that execs YADE (the suite's tests/bin/yade)
+    return ["valgrind", "--tool=callgrind", "--trace-children=yes", "--collect-atstart=no", "--toggle-collect=*Scene::moveToNextTimeStep*",
             f"--callgrind-out-file={out_file}"]
 
 

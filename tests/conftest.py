@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import uuid
+from pathlib import Path
 
 import pytest
 import redis
@@ -93,6 +94,8 @@ def auth() -> dict[str, str]:
 
 
 os.environ.setdefault("GRAINLAB_ENVIRONMENT", "test")
+# Every YADE child of the suite waits for free cores (tests/bin/yade), whoever starts it.
+os.environ["PATH"] = os.pathsep.join([str(Path(__file__).parent / "bin"), os.environ.get("PATH", "")])
 
 
 def pytest_configure(config):

@@ -106,14 +106,16 @@ def jobs(work):
         cases[seed] = {"v20_b02": params(seed=seed, fine_phase_s=OTHER_SEEDS_FINE_PHASE_S),
                        "v20_b0": params(seed=seed, beta_r=0.0, fine_phase_s=OTHER_SEEDS_FINE_PHASE_S)}
     layers, runs = {}, {}
+    accelerated = None
     for seed, named in cases.items():
         d = work / ("seed%d" % seed)
         path = d / "layer.yade.gz"
         layers[seed] = q.submit(prepare_layer, d / "prepare", params(seed=seed), path)
+        if accelerated is None:   # beside seed 1's layer: its test then waits for two runs, not all
+            accelerated = q.submit(run_job, work / "accelerated", params(deposition_method="accelerated"),
+                                   "prepare", work / "accelerated.yade.gz")
         runs[seed] = {name: q.submit(run_job, d / name, p, "run", path, after=layers[seed])
                       for name, p in named.items()}
-    accelerated = q.submit(run_job, work / "accelerated", params(deposition_method="accelerated"),
-                           "prepare", work / "accelerated.yade.gz")
     yield {"layers": layers, "runs": runs, "accelerated": accelerated}
     q.close()
 

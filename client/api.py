@@ -33,6 +33,16 @@ DEFAULT_URL = "http://127.0.0.1:8000"
 DEFAULT_TOKEN = "dev-token"  # the development server's default write token
 FINAL_STATES = ("done", "failed", "cancelled")
 
+
+def default_url() -> str:
+    """The API address from the environment: ``GRAINLAB_URL``, else the local stack on
+    ``GRAINLAB_PORT`` (the port ``make up`` serves on), else :data:`DEFAULT_URL`."""
+    url = os.environ.get("GRAINLAB_URL")
+    if url:
+        return url
+    port = os.environ.get("GRAINLAB_PORT")
+    return f"http://127.0.0.1:{port}" if port else DEFAULT_URL
+
 # Every (method, path template) this client calls; tests/client/test_openapi.py checks them against /openapi.json.
 ENDPOINTS: tuple[tuple[str, str], ...] = (
     ("get", "/api/health"),
@@ -171,8 +181,9 @@ class WaitTimeout(GrainlabError, TimeoutError):
 class Client:
     """A grainlab API client.
 
-    ``url`` and ``token`` default to ``GRAINLAB_URL`` / ``GRAINLAB_API_TOKEN`` (then
-    ``http://127.0.0.1:8000`` / ``dev-token``). Transient failures (connection errors,
+    ``url`` defaults to :func:`default_url` (``GRAINLAB_URL``, else ``GRAINLAB_PORT`` on
+    127.0.0.1, else ``http://127.0.0.1:8000``), ``token`` to ``GRAINLAB_API_TOKEN`` (else
+    ``dev-token``). Transient failures (connection errors,
     5xx) are retried ``retries`` times, sleeping ``backoff · 2^n`` seconds (jittered,
     at most ``backoff_max``) between attempts.
     """
@@ -180,7 +191,7 @@ class Client:
     def __init__(self, url: str | None = None, token: str | None = None, *, timeout: float = 30.0,
                  retries: int = 5, backoff: float = 0.5, backoff_max: float = 10.0,
                  transport: httpx.BaseTransport | None = None):
-        self.url = (url or os.environ.get("GRAINLAB_URL") or DEFAULT_URL).rstrip("/")
+        self.url = (url or default_url()).rstrip("/")
         self.token = token if token is not None else os.environ.get("GRAINLAB_API_TOKEN", DEFAULT_TOKEN)
         self.retries = max(0, int(retries))
         self.backoff = max(0.0, float(backoff))

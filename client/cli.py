@@ -10,7 +10,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .api import DEFAULT_TOKEN, DEFAULT_URL, ApiError, Client, GrainlabError, ServerError, StudyFailed, WaitTimeout
+from .api import (DEFAULT_TOKEN, DEFAULT_URL, ApiError, Client, GrainlabError, ServerError, StudyFailed, WaitTimeout,
+                  default_url)
 
 # The DESIGN's summary attributes, shown in `grainlab status ID` when present.
 SUMMARY_COLUMNS = ("peak_deviatoric_stress", "axial_strain_at_peak", "max_projectile_force",
@@ -26,7 +27,8 @@ exit codes:
   4  wait --timeout expired before the study finished
 
 environment:
-  GRAINLAB_URL        API address (default http://127.0.0.1:8000)
+  GRAINLAB_URL        API address (default http://127.0.0.1:$GRAINLAB_PORT, else http://127.0.0.1:8000)
+  GRAINLAB_PORT       the port of a local stack (`GRAINLAB_PORT=N make up`), used when GRAINLAB_URL is unset
   GRAINLAB_API_TOKEN  bearer token for writes (default dev-token, the dev server's)
 
 examples:
@@ -274,8 +276,8 @@ def _globals(parser: argparse.ArgumentParser, suppress: bool) -> None:
         return argparse.SUPPRESS if suppress else value
 
     g = parser.add_argument_group("connection and output")
-    g.add_argument("--url", default=default(os.environ.get("GRAINLAB_URL", DEFAULT_URL)),
-                   help="API address (env GRAINLAB_URL; default %s)" % DEFAULT_URL)
+    g.add_argument("--url", default=default(default_url()),
+                   help="API address (env GRAINLAB_URL, else 127.0.0.1:GRAINLAB_PORT; default %s)" % DEFAULT_URL)
     g.add_argument("--token", default=default(os.environ.get("GRAINLAB_API_TOKEN", DEFAULT_TOKEN)),
                    help="bearer token (env GRAINLAB_API_TOKEN; default the dev server's)")
     g.add_argument("--json", action="store_true", default=default(False), help="machine-readable output on stdout")

@@ -6,7 +6,8 @@ resistance: deviatoric stress and volumetric strain against axial strain.
     python examples/fig2.py            # against http://127.0.0.1:8000, 1,000 particles
 
 Settings (environment variables):
-    GRAINLAB_URL, GRAINLAB_API_TOKEN   the service (defaults: http://127.0.0.1:8000, dev-token)
+    GRAINLAB_URL, GRAINLAB_API_TOKEN   the service (defaults: http://127.0.0.1:8000, dev-token;
+                                       GRAINLAB_PORT alone: that port on 127.0.0.1)
     FIG2_PARTICLES                     particles per specimen (paper: 10000; default 1000)
     FIG2_AXIAL_STRAIN_MAX              where shearing stops (paper: 0.2)
     FIG2_OUTPUT                        the PNG written (default fig2.png)
@@ -24,9 +25,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
-from client.api import Client  # noqa: E402
+from client.api import Client, default_url  # noqa: E402
 
-URL = os.environ.get("GRAINLAB_URL", "http://127.0.0.1:8000")
+URL = default_url()  # GRAINLAB_URL, else GRAINLAB_PORT on 127.0.0.1, else port 8000
 TOKEN = os.environ.get("GRAINLAB_API_TOKEN", "dev-token")
 PARTICLES = int(os.environ.get("FIG2_PARTICLES", "1000"))
 AXIAL_STRAIN_MAX = float(os.environ.get("FIG2_AXIAL_STRAIN_MAX", "0.2"))

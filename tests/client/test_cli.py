@@ -19,16 +19,25 @@ from .conftest import FIG2_SPEC, TRIAXIAL_VARIABLES, small_spec
 GRAINLAB = Path(sys.executable).parent / "grainlab"
 
 
-def run(*args: str, url: str | None = None, token: str | None = TOKEN, cwd: Path = ROOT,
-        timeout: float = 300) -> subprocess.CompletedProcess:
-    """Run the installed ``grainlab`` script (``python -m client.cli`` if it is not installed)."""
-    argv = [str(GRAINLAB)] if GRAINLAB.exists() else [sys.executable, "-m", "client.cli"]
-    env = {k: v for k, v in os.environ.items() if k not in ("GRAINLAB_URL", "GRAINLAB_API_TOKEN")}
+def cli_env(url: str | None = None, token: str | None = TOKEN, **extra: str) -> dict[str, str]:
+    """The environment of a ``grainlab`` run: none of the caller's GRAINLAB_URL/PORT/API_TOKEN, and
+    this checkout's code first on the path (the installed script may belong to another checkout)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("GRAINLAB_URL", "GRAINLAB_PORT", "GRAINLAB_API_TOKEN")}
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     if url:
         env["GRAINLAB_URL"] = url
     if token is not None:
         env["GRAINLAB_API_TOKEN"] = token
-    return subprocess.run([*argv, *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    return {**env, **extra}
+
+
+def run(*args: str, url: str | None = None, token: str | None = TOKEN, cwd: Path = ROOT,
+        timeout: float = 300, **env: str) -> subprocess.CompletedProcess:
+    """Run the installed ``grainlab`` script (``python -m client.cli`` if it is not installed);
+    ``env`` adds variables (``GRAINLAB_PORT="8123"``)."""
+    argv = [str(GRAINLAB)] if GRAINLAB.exists() else [sys.executable, "-m", "client.cli"]
+    return subprocess.run([*argv, *args], cwd=cwd, env=cli_env(url, token, **env), capture_output=True, text=True,
+                          timeout=timeout)
 
 
 @pytest.fixture
@@ -207,3 +216,14 @@ def test_cancelled_study_exits_1_and_retry(stack, tmp_path):
     assert out.returncode == 0 and f"case {case_id}" in out.stdout
     assert run("retry", str(case_id), url=stack.url).returncode == 2  # queued: not retryable (409)
     run("cancel", str(study["id"]), url=stack.url)
+
+
+def test_grainlab_port_alone_reaches_the_local_stack(stack):
+    """`GRAINLAB_PORT=N make up` then `grainlab status` in the same shell: the port is enough."""
+    out = run("--json", "status", GRAINLAB_PORT=str(stack.port))
+    assert out.returncode == 0, out.stderr
+    assert isinstance(json.loads(out.stdout), list)
+    # GRAINLAB_URL, when set, wins over the port
+    dead = f"http://127.0.0.1:{free_port()}"
+    out = run("--retries", "0", "status", url=dead, GRAINLAB_PORT=str(stack.port))
+    assert out.returncode == 3 and dead in out.stderr

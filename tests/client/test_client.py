@@ -84,6 +84,20 @@ def test_write_without_token_is_refused(stack):
     assert info.value.status == 401
 
 
+def test_address_from_the_environment(monkeypatch):
+    """GRAINLAB_URL when set; otherwise GRAINLAB_PORT on 127.0.0.1 (a stack from `GRAINLAB_PORT=N make up`)."""
+    monkeypatch.delenv("GRAINLAB_URL", raising=False)
+    monkeypatch.delenv("GRAINLAB_PORT", raising=False)
+    with Client() as gl:
+        assert gl.url == "http://127.0.0.1:8000"
+    monkeypatch.setenv("GRAINLAB_PORT", "18901")
+    with Client() as gl:
+        assert gl.url == "http://127.0.0.1:18901"
+    monkeypatch.setenv("GRAINLAB_URL", "http://example.invalid:9000/")
+    with Client() as gl:
+        assert gl.url == "http://example.invalid:9000"
+
+
 def test_connection_errors_are_retried_with_bounded_backoff():
     with Client(f"http://127.0.0.1:{free_port()}", TOKEN, retries=3, backoff=0.02, backoff_max=0.05) as dead:
         t0 = time.monotonic()

@@ -17,6 +17,7 @@ from .api import (DEFAULT_TOKEN, DEFAULT_URL, ApiError, Client, GrainlabError, S
 SUMMARY_COLUMNS = ("peak_deviatoric_stress", "axial_strain_at_peak", "max_projectile_force",
                    "max_bottom_force_increase", "final_penetration")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_SERVER, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+EXIT_PIPE = 141  # 128 + SIGPIPE, as a shell reports a command whose reader left
 
 EPILOG = """\
 exit codes:
@@ -25,6 +26,7 @@ exit codes:
   2  usage or validation error (bad arguments, invalid study file, any 4xx from the API)
   3  connection or server error (API unreachable or 5xx, after retries)
   4  wait --timeout expired before the study finished
+  141  stdout closed before the output was written (e.g. `grainlab status --json | head`)
 
 environment:
   GRAINLAB_URL        API address (default http://127.0.0.1:$GRAINLAB_PORT, else http://127.0.0.1:8000)
@@ -337,6 +339,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``grainlab`` console script; returns the exit code."""
+    try:
+        try:
+            return _main(argv)
+        finally:
+            sys.stdout.flush()  # here, not at exit, so that a closed pipe is caught below
+    except BrokenPipeError:
+        # the reader left early (`grainlab ... | head`): stop quietly, and point stdout at
+        # /dev/null so that the interpreter's own flush at exit does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_PIPE
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

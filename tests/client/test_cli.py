@@ -106,6 +106,17 @@ def test_paper_impact_fast_study_is_table2_at_the_stable_time_step():
     assert [b for _, _, b in cases] == [0.2] * 4 + [0.0] * 4
 
 
+def test_closed_pipe_ends_quietly():
+    """`grainlab --json ... | head`: the reader is gone before the output is written."""
+    argv = [str(GRAINLAB)] if GRAINLAB.exists() else [sys.executable, "-m", "client.cli"]
+    proc = subprocess.Popen([*argv, "--json", "validate", "studies/paper-triaxial.yaml"], cwd=ROOT, env=cli_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # the only reader: every write of the child now fails with EPIPE
+    stderr = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141, stderr
+    assert stderr == ""
+
+
 def test_validate_invalid_file_names_field_and_range(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: bad\nkind: triaxial\nbase: {n_particles: 300}\n"

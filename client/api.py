@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import secrets
 import shutil
 import tempfile
 import time
@@ -387,7 +388,8 @@ class Client:
         """Stream an API file (e.g. ``/api/studies/3/dataset.nc``) to ``dest`` atomically; returns ``dest``."""
         dest = Path(dest)
         dest.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".part", dir=dest.parent)
+        tmp = dest.with_name(f".{dest.name}.{secrets.token_hex(6)}.part")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # the user's umask applies, as with open()
         try:
             with os.fdopen(fd, "wb") as out:
                 response = self._send("GET", path, stream=True)

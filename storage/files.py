@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
+import secrets
 from collections.abc import Callable
 from pathlib import Path
 
@@ -92,11 +92,11 @@ def atomic_write(relative: str, write: Callable[[Path], None]) -> str:
     target = resolve(relative)
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        os.close(fd)
+        tmp_path = target.with_name(f".{target.name}.{secrets.token_hex(6)}.tmp")
+        # 0o666 less the umask, as open() gives: readable by whoever may read the data directory
+        os.close(os.open(tmp_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     except OSError as exc:
         raise WriteRefused(f"cannot write under {relative}: {_why(exc, target.parent)}") from exc
-    tmp_path = Path(tmp)
     try:
         write(tmp_path)
         with open(tmp_path, "rb+") as fh:

@@ -88,6 +88,14 @@ def pg_stack(tmp_path_factory, redis_url):
 
 
 @pytest.fixture
+def umask():
+    """``umask(mask)`` sets this process's umask for the test; the old one comes back after."""
+    old = os.umask(0o022)
+    yield os.umask
+    os.umask(old)
+
+
+@pytest.fixture
 def auth() -> dict[str, str]:
     return {"Authorization": f"Bearer {TOKEN}"}
 

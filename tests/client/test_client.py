@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 import yaml
 
+from bench import synthetic
 from client.api import ApiError, Client, ServerError, StudyFailed
 from tests.stack import TOKEN, free_port
 
@@ -59,6 +60,16 @@ def test_submit_file_reuses_finished_cases(gl, done_study, tmp_path, suffix):
     assert study["name"] == f"from-{suffix}-file" and len(study["cases"]) == 2
     assert all(c["cache_hit"] for c in study["cases"])
     assert gl.wait(study["id"], progress=True, interval=0.2, timeout=60)["state"] == "done"
+
+
+def test_downloads_follow_the_umask(stack, tmp_path, umask):
+    """A fetched file is the user's like any other they create (0644 under umask 022), not 0600."""
+    _, (case_id,) = synthetic.seed_into(stack.env, "client-umask", {"beta_r": [0.11]})
+    with Client(stack.url, TOKEN) as gl:
+        for mask in (0o022, 0o027):
+            umask(mask)
+            path = gl.download_case(case_id, tmp_path / f"case-{mask:o}.nc")
+            assert path.stat().st_mode & 0o777 == 0o666 & ~mask
 
 
 def test_4xx_raises_api_error_with_field_detail(gl):

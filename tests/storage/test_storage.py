@@ -143,6 +143,16 @@ def test_a_failing_writer_leaves_the_old_file_whole(settings_env):
     assert [p.name for p in files.resolve("results").iterdir()] == ["keep.nc"]
 
 
+@pytest.mark.parametrize("mask", [0o022, 0o027])
+def test_written_files_follow_the_umask(settings_env, umask, mask):
+    """Results are readable as the user's umask allows (a shared data volume, another account)."""
+    umask(mask)
+    files.atomic_write("results/a.bin", lambda tmp: tmp.write_bytes(b"x"))
+    results.write_dataset("results/t.nc", _dataset())
+    for name in ("a.bin", "t.nc"):
+        assert files.resolve(f"results/{name}").stat().st_mode & 0o777 == 0o666 & ~mask, name
+
+
 def test_paths_cannot_escape_the_data_directory(settings_env):
     with pytest.raises(files.StorageError):
         files.resolve("../../etc/passwd")

@@ -56,7 +56,7 @@ def main() -> Path:
         ax_q.plot(eps, case["deviatoric_stress"] / 1e3, style, label=f"β_r = {beta:g}")
         ax_v.plot(eps, case["volumetric_strain"] * 100, style, label=f"β_r = {beta:g}")
     ax_q.set(xlabel="axial strain ε_a (%)", ylabel="deviatoric stress q (kPa)", title="(a) deviatoric stress")
-    ax_v.set(xlabel="axial strain ε_a (%)", ylabel="volumetric strain ε_v (%, dilation > 0)",
+    ax_v.set(xlabel="axial strain ε_a (%)", ylabel="volumetric strain ε_v (%, contraction > 0)",
              title="(b) volumetric strain")
     for ax in (ax_q, ax_v):
         ax.grid(alpha=0.3)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 
@@ -10,6 +11,7 @@ import nbformat
 import pytest
 from nbclient import NotebookClient
 
+from simulations import TRIAXIAL
 from tests.stack import ROOT, TOKEN
 
 from .conftest import AXIAL_STRAIN_MAX, N_PARTICLES
@@ -26,6 +28,13 @@ def example_env(stack, done_study, tmp_path, monkeypatch) -> dict[str, str]:
     for key, value in env.items():
         monkeypatch.setenv(key, value)
     return env
+
+
+@pytest.mark.parametrize("name", ["fig2.py", "fig2.ipynb"])
+def test_volumetric_axis_states_the_sign_of_the_data(name):
+    """The label's sign is the one the triaxial output declares (contraction positive)."""
+    signs = re.findall(r"volumetric strain ε_v \(%, (\w+) > 0\)", (ROOT / "examples" / name).read_text())
+    assert signs and all(f"{s} positive" in TRIAXIAL.outputs["volumetric_strain"].long_name for s in signs)
 
 
 def test_script(example_env, tmp_path):

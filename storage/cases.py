@@ -62,7 +62,9 @@ def finish_case(*, session: Session, case_id: int, attempt_id: int, outcome: str
     now = utcnow()
     session.execute(update(Attempt).where(Attempt.id == attempt_id)
                     .values(outcome=outcome, reason=reason, ended_at=now, heartbeat_at=now))
-    values: dict[str, Any] = {"state": outcome, "reason": reason, "updated_at": now}
+    status = session.scalar(select(Case.status).where(Case.id == case_id)) or {}
+    values: dict[str, Any] = {"state": outcome, "reason": reason, "updated_at": now,
+                              "status": {k: v for k, v in status.items() if k != "eta_s"}}  # no time is left
     if outcome == "done":
         values.update(progress=1.0, result_path=result_path, checksum=checksum, summary=summary or {})
     session.execute(update(Case).where(Case.id == case_id, Case.state == "running").values(**values))

@@ -95,7 +95,10 @@ def _study_ids_in_state(state: str):
 
 
 def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str, Any]]:
-    """Per study: counts of cases by state and summed progress, in one query."""
+    """Per study: counts of cases by state and summed progress, in one query.
+
+    A done case counts whole; a failed or cancelled one as far as it got, so a study cancelled
+    before it ran is at 0, not at 100 %."""
     rows = session.execute(select(Case.study_id, Case.state, func.count(), func.sum(Case.progress))
                            .where(Case.study_id.in_(study_ids)).group_by(Case.study_id, Case.state))
     out: dict[int, dict[str, Any]] = {sid: {"counts": {}, "progress_sum": 0.0, "total": 0} for sid in study_ids}
@@ -103,7 +106,7 @@ def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str
         entry = out[sid]
         entry["counts"][state] = n
         entry["total"] += n
-        entry["progress_sum"] += 1.0 * n if state in FINISHED else float(progress or 0.0)
+        entry["progress_sum"] += 1.0 * n if state == "done" else float(progress or 0.0)
     return out
 
 

@@ -83,6 +83,34 @@ def test_cancel_is_stored_and_retry_makes_a_new_attempt(settings_env):
         assert case_store.claim_case(session=s, case_id=c1, worker="w1").number == 2
 
 
+def test_progress_counts_what_ran_not_what_was_cancelled(settings_env):
+    """A cancelled or failed case counts as far as it got (a done one whole): a study cancelled
+    before it ran is at 0, not at 100 %."""
+    with session_scope() as s:
+        study = _study(s, beta=(0.0, 0.1, 0.2))
+        sid, (c1, c2, c3) = study.id, [c.id for c in study.cases]
+        _finish_done(s, c1)
+        attempt = case_store.claim_case(session=s, case_id=c2, worker="w1")
+        case_store.record_progress(session=s, case_id=c2, attempt_id=attempt.id, progress=0.4, status={})
+        case_store.cancel(session=s, study_id=sid)
+    with session_scope() as s:
+        entry = case_counts(session=s, study_ids=[sid])[sid]
+        assert entry["counts"] == {"done": 1, "cancelled": 2}
+        assert entry["progress_sum"] == pytest.approx(1.4)
+
+
+def test_a_finished_case_keeps_its_last_status_but_no_time_left(settings_env):
+    with session_scope() as s:
+        cid = _study(s, beta=(0.0,)).cases[0].id
+        attempt = case_store.claim_case(session=s, case_id=cid, worker="w1")
+        case_store.record_progress(session=s, case_id=cid, attempt_id=attempt.id, progress=0.9,
+                                   status={"phase": "shear", "eta_s": 2.0})
+        case_store.finish_case(session=s, case_id=cid, attempt_id=attempt.id, outcome="done",
+                               result_path="results/x.nc", checksum="abc", summary={})
+    with session_scope() as s:
+        assert case_store.get_case(session=s, case_id=cid).status == {"phase": "shear"}
+
+
 def test_specimen_is_claimed_once_and_releases_its_cases(settings_env):
     with session_scope() as s:
         study = _study(s)

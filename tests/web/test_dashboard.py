@@ -18,7 +18,7 @@ import httpx
 import numpy as np
 import pytest
 
-from tests.stack import ROOT, TOKEN
+from tests.stack import ROOT, TOKEN, wait_for
 
 selenium = pytest.importorskip("selenium")
 from selenium.webdriver.common.by import By  # noqa: E402
@@ -259,6 +259,34 @@ def test_submit_watch_compare_and_open_a_case(browser, stack, tmp_path):
     assert "No study matches" in browser.find_element(By.ID, "studies").text
     open_page(browser, f"{stack.url}/")
     shot(browser, "studies")
+
+
+def test_a_study_cancelled_while_running_shows_how_far_it_got(browser, stack):
+    """Its percent is the work done (not 100 %), and its case stopped mid-run has no time left
+    although the worker's last report, kept, estimated some."""
+    spec = {"name": "web-cancel-running", "kind": "triaxial",
+            "base": {**SMALL, "axial_strain_max": 0.1, "seed": next(_SEEDS)},
+            "sweep": {"grid": {"beta_r": [0.05, 0.1]}}}
+    with stack.client() as c:
+        study_id = c.post("/api/studies", json=spec).json()["id"]
+
+        def running():
+            cases = c.get(f"/api/studies/{study_id}/cases").json()["items"]
+            return next((x for x in cases if x["state"] == "running" and x["status"].get("eta_s")), None)
+
+        case = wait_for(running, 300, "a running case with a time estimate")
+        c.post(f"/api/studies/{study_id}/cancel")
+        study = stack.wait_study(study_id, timeout=60)
+        case = c.get(f"/api/cases/{case['id']}").json()
+    assert study["state"] == "cancelled" and study["progress"] < 1
+    assert case["state"] == "cancelled" and case["status"].get("eta_s")
+    open_page(browser, f"{stack.url}/cases/{case['id']}")
+    assert "left" not in browser.find_element(By.ID, "case-status").text
+    open_page(browser, f"{stack.url}/studies/{study_id}")
+    assert browser.find_element(By.ID, "study-percent").text == f"{round(100 * study['progress'])} %"
+    open_page(browser, f"{stack.url}/?name=web-cancel-running")
+    row = browser.find_element(By.CSS_SELECTOR, f"#studies tr[data-study-id='{study_id}']")
+    assert "100 %" not in row.text and float(row.find_element(By.TAG_NAME, "progress").get_attribute("value")) < 1
 
 
 def test_cancel_a_queued_study(browser, stack):

@@ -54,7 +54,7 @@ async function load() {
   grainlab.stateBadge(document.getElementById("case-state"), c.state);
   document.getElementById("case-progress").value = c.progress;
   const st = c.status || {};
-  document.getElementById("case-status").textContent = [`${Math.round(100 * c.progress)} %`, st.phase, st.eta_s ? `about ${Math.round(st.eta_s)} s left` : "",
+  document.getElementById("case-status").textContent = [`${Math.round(100 * c.progress)} %`, st.phase, c.state === "running" && st.eta_s ? `about ${Math.round(st.eta_s)} s left` : "",
     c.cache_hit ? `result reused from case ${c.source_case_id}` : ""].filter(Boolean).join(" · ");
   const reason = document.getElementById("case-reason");
   reason.hidden = !c.reason; reason.textContent = c.reason ? `Reason: ${c.reason}` : "";

@@ -78,6 +78,9 @@ class CaseKind:
     summary: dict[str, Variable]
     specimen_fields: tuple[str, ...]
     plots: tuple[str, ...] = field(default=())
+    # what else the script may record (arrays) or report (scalars), labelled when present: never
+    # required, and neither in the study dataset nor in the dashboard's comparison table
+    extras: dict[str, Variable] = field(default_factory=dict)
 
     @property
     def script_path(self) -> Path:

@@ -34,7 +34,9 @@ def build_case_dataset(*, kind_name: str, arrays: dict[str, np.ndarray], attrs: 
                            {"units": var.units, "long_name": var.long_name})
     for name, values in arrays.items():  # extra raw arrays the script chose to record
         if name not in kind.outputs and np.ndim(values) == 1 and len(values) == len(arrays[coord]):
-            data_vars[name] = (kind.dimension, np.asarray(values, dtype="float64"), {"long_name": name})
+            extra = kind.extras.get(name)
+            labels = {"units": extra.units, "long_name": extra.long_name} if extra else {"long_name": name}
+            data_vars[name] = (kind.dimension, np.asarray(values, dtype="float64"), labels)
     cvar = kind.outputs[coord]
     ds = xr.Dataset(data_vars, coords={coord: (kind.dimension, np.asarray(arrays[coord], dtype="float64"),
                                                 {"units": cvar.units, "long_name": cvar.long_name})})

@@ -28,6 +28,7 @@ def kinds() -> dict[str, Any]:
     return {name: {"title": kind.title, "params": kind.params_model.model_json_schema(),
                    "outputs": {k: vars(v) for k, v in kind.outputs.items()},
                    "summary": {k: vars(v) for k, v in kind.summary.items()},
+                   "extras": {k: vars(v) for k, v in kind.extras.items()},
                    "coordinate": kind.coordinate, "dimension": kind.dimension,
                    "specimen_fields": list(kind.specimen_fields), "plots": list(kind.plots)}
             for name, kind in KINDS.items()}

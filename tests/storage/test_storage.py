@@ -129,6 +129,7 @@ def _dataset(n=50):
     x = np.linspace(0, 0.1, n)
     arrays = {name: np.sin(x * (i + 1)) for i, name in enumerate(TRIAXIAL.outputs)}
     arrays["axial_strain"] = x
+    arrays["time"] = 10 * x  # recorded beside the outputs: labelled from the kind's extras
     params = TRIAXIAL.validate({"n_particles": 300}).model_dump(mode="json")
     return results.build_case_dataset(kind_name="triaxial", arrays=arrays, attrs={"peak_deviatoric_stress": 2.0},
                                       params=params, case_hash="h", provenance={"yade_version": "test"})
@@ -139,7 +140,7 @@ def test_netcdf_round_trip_keeps_units_and_provenance(settings_env):
     checksum = results.write_dataset("results/t.nc", ds)
     assert checksum == files.sha256(files.resolve("results/t.nc"))
     back = results.open_dataset("results/t.nc")
-    for name, var in TRIAXIAL.outputs.items():
+    for name, var in {**TRIAXIAL.outputs, "time": TRIAXIAL.extras["time"]}.items():
         assert back[name].attrs["units"] == var.units and back[name].attrs["long_name"]
     np.testing.assert_allclose(back["deviatoric_stress"].values, ds["deviatoric_stress"].values)
     for key in ("case_hash", "yade_version", "script_hash", "grainlab_version", "seed", "param_beta_r"):

@@ -25,6 +25,7 @@ from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.support.ui import Select  # noqa: E402
 
 from bench import synthetic  # noqa: E402
+from simulations import TRIAXIAL  # noqa: E402
 from tests.browser import available, chromium, js_errors, open_page, plot_traces, ready_ms, wait  # noqa: E402
 
 SHOTS = ROOT / "var" / "screenshots"
@@ -259,6 +260,32 @@ def test_submit_watch_compare_and_open_a_case(browser, stack, tmp_path):
     assert "No study matches" in browser.find_element(By.ID, "studies").text
     open_page(browser, f"{stack.url}/")
     shot(browser, "studies")
+
+
+def test_a_finished_case_page_gives_real_units(browser, stack):
+    """Summary scalars and recorded curves carry the units the kind declares ([-] only for the
+    dimensionless ones), and a finished case has no time left."""
+    spec = {"name": "web-units", "kind": "triaxial", "base": {**SMALL, "seed": next(_SEEDS)}}
+    with stack.client() as c:
+        study_id = c.post("/api/studies", json=spec).json()["id"]
+        stack.wait_study(study_id, until=("done", "failed"))
+        case = c.get(f"/api/studies/{study_id}/cases").json()["items"][0]
+    assert case["state"] == "done", case["reason"]
+    assert "eta_s" not in case["status"], case["status"]
+    open_page(browser, f"{stack.url}/cases/{case['id']}")
+    assert "left" not in browser.find_element(By.ID, "case-status").text
+    heads = [h.text for h in browser.find_elements(By.CSS_SELECTOR, "#case-summary th")]
+    for label in ("peak_deviatoric_stress [kPa]", "final_deviatoric_stress [kPa]", "mean_radius_m [m]",
+                  "peak_friction_angle_deg [degree]", "max_contraction [-]"):
+        assert label in heads, heads
+    declared = {**TRIAXIAL.summary, **TRIAXIAL.extras}
+    dimensionless = [h.split(" [")[0] for h in heads if h.endswith(" [-]")]
+    assert all(declared[k].units == "1" for k in dimensionless), dimensionless
+    wait(browser, lambda d: d.find_elements(By.ID, "plot-time"), 20, "the recorded time is not plotted")
+    title = "return document.getElementById(arguments[0]).layout.yaxis.title.text"
+    assert browser.execute_script(title, "plot-time") == "time [s]"
+    assert browser.execute_script(title, "plot-lateral_strain_x") == "lateral strain x [-]"
+    assert not js_errors(browser)
 
 
 def test_a_study_cancelled_while_running_shows_how_far_it_got(browser, stack):

@@ -9,24 +9,28 @@ function rows(tbody, entries) {
   document.querySelector(tbody).replaceChildren(...entries.map(([k, v]) =>
     grainlab.el("tr", {}, grainlab.el("th", { scope: "row" }, k), grainlab.el("td", {}, v))));
 }
-function scaled(units) { const [f, u] = SCALE[units] || [1, units]; return { f, u: u && u !== "1" ? u : "-" }; }
+// Readable units of a declared unit ("1": dimensionless, shown [-]); none when it is not declared.
+function scaled(units) { const [f, u] = SCALE[units] || [1, units]; return { f, u: u === "1" ? "-" : u || "" }; }
+function labelled(text, s) { return s.u ? `${text} [${s.u}]` : text; }
+// A variable's or scalar's declaration in the kind (what the file says comes first, when it says it).
+function declared(kind, name) { return kind.outputs[name] || kind.summary[name] || kind.extras[name] || {}; }
 
 async function plots(kind, summary) {
   const data = await grainlab.get(`/api/cases/${caseId}/curves?max_points=1000`);
   const box = document.getElementById("case-plots");
   box.replaceChildren();
-  const coord = kind.coordinate, x = data.variables[coord], sx = scaled(x.units);
+  const coord = kind.coordinate, x = data.variables[coord], sx = scaled(x.units || declared(kind, coord).units);
   const order = [...kind.plots, ...Object.keys(data.variables).filter((n) => !kind.plots.includes(n))];
   for (const name of order) {
     const v = data.variables[name];
     if (!v || name === coord) continue;
-    const sy = scaled(v.units);
+    const sy = scaled(v.units || declared(kind, name).units);
     const div = grainlab.el("div", { class: "plot", id: `plot-${name}`, role: "img", "aria-label": `${name} against ${coord}` });
     box.append(div);
     Plotly.newPlot(div, [{ x: x.values.map((a) => (a === null ? null : a * sx.f)), y: v.values.map((a) => (a === null ? null : a * sy.f)),
       mode: "lines", type: "scatter", name, line: { color: "#1f77b4" } }], grainlab.layout({
       title: { text: v.long_name, font: { size: 14 } }, showlegend: false,
-      xaxis: { title: { text: `${coord.replaceAll("_", " ")} [${sx.u}]` } }, yaxis: { title: { text: `${name.replaceAll("_", " ")} [${sy.u}]` } },
+      xaxis: { title: { text: labelled(coord.replaceAll("_", " "), sx) } }, yaxis: { title: { text: labelled(name.replaceAll("_", " "), sy) } },
     }), grainlab.plotConfig);
   }
   // provenance: what the file says about how it was made (the summary scalars are shown above)
@@ -64,8 +68,8 @@ async function load() {
   rows("#case-params tbody", [...Object.entries(c.params).map(([k, v]) => [grainlab.paramLabel(k, kind.params), grainlab.fmt(v)]),
     ["swept", Object.entries(c.point).map(([k, v]) => `${k}=${grainlab.fmt(v)}`).join(", ") || "none"], ["hash", c.hash]]);
   rows("#case-summary tbody", Object.entries(c.summary).map(([k, v]) => {
-    const meta = kind.summary[k], s = scaled(meta ? meta.units : "");
-    return [`${k} [${s.u}]`, grainlab.fmt(typeof v === "number" ? v * s.f : v)];
+    const s = scaled(typeof v === "number" ? declared(kind, k).units : "");  // flags and notes have no unit
+    return [labelled(k, s), grainlab.fmt(typeof v === "number" ? v * s.f : v)];
   }));
   document.querySelector("#case-attempts tbody").replaceChildren(...(c.attempts.length ? c.attempts.map((a) => grainlab.el("tr", {},
     ...[a.number, a.worker || "", new Date(a.started_at).toLocaleString(), a.ended_at ? new Date(a.ended_at).toLocaleString() : "", a.outcome, a.reason || ""]

@@ -109,13 +109,6 @@ const grainlab = {
     for (const c of children) if (c !== undefined && c !== null) e.append(c instanceof Node ? c : document.createTextNode(String(c)));
     return e;
   },
-  // Axis label of a variable: its long name (or name) and its unit from /api/kinds.
-  unitOf(meta) { return meta && meta.units && meta.units !== "1" ? meta.units : ""; },
-  axisLabel(name, meta, short = true) {
-    const u = this.unitOf(meta);
-    const text = short ? name.replaceAll("_", " ") : (meta && meta.long_name) || name;
-    return u ? `${text} [${u}]` : `${text} [-]`;
-  },
   paramLabel(name, schema) {
     const p = schema && schema.properties && schema.properties[name];
     const u = p && p.unit && p.unit !== "1" ? ` [${p.unit}]` : "";

@@ -1,0 +1,38 @@
+"""Every array and number a YADE script reports has its units declared in its case kind."""
+
+from __future__ import annotations
+
+import ast
+
+import pytest
+
+from simulations import KINDS
+
+TEXT_ATTRS = {"layer_deposition_method", "scale_note"}  # strings: they have no unit
+
+
+def _reported(kind) -> tuple[set[str], set[str]]:
+    """(array names, numeric scalar names) the kind's script writes, read from its source."""
+    arrays: set[str] = set()
+    scalars: set[str] = set()
+    for node in ast.walk(ast.parse(kind.script_path.read_text())):
+        if not isinstance(node, ast.Assign):
+            continue
+        target, value = ast.unparse(node.targets[0]), node.value
+        if target == "attrs" and isinstance(value, ast.Dict):
+            scalars |= {k.value for k, v in zip(value.keys, value.values)
+                        if not (isinstance(v, ast.Call) and ast.unparse(v.func) == "bool")} - TEXT_ATTRS
+        elif target in ("S.rec", "OUTPUT_NAMES"):
+            names = value.generators[0].iter if isinstance(value, ast.DictComp) else value
+            arrays |= {e.value for e in names.elts}
+    return arrays, scalars
+
+
+@pytest.mark.parametrize("name", sorted(KINDS))
+def test_reported_values_have_declared_units(name):
+    kind = KINDS[name]
+    arrays, scalars = _reported(kind)
+    assert arrays and scalars
+    assert not arrays - set(kind.outputs) - set(kind.extras), "arrays without units"
+    assert not scalars - set(kind.summary) - set(kind.extras), "scalars without units"
+    assert all(v.units and v.long_name for v in kind.extras.values())

@@ -88,7 +88,7 @@ def test_progress_counts_what_ran_not_what_was_cancelled(settings_env):
     before it ran is at 0, not at 100 %."""
     with session_scope() as s:
         study = _study(s, beta=(0.0, 0.1, 0.2))
-        sid, (c1, c2, c3) = study.id, [c.id for c in study.cases]
+        sid, (c1, c2, _) = study.id, [c.id for c in study.cases]
         _finish_done(s, c1)
         attempt = case_store.claim_case(session=s, case_id=c2, worker="w1")
         case_store.record_progress(session=s, case_id=c2, attempt_id=attempt.id, progress=0.4, status={})

@@ -10,6 +10,7 @@ import pytest
 import xarray as xr
 import yaml
 
+from bench import synthetic
 from client.api import ApiError, Client, ServerError, StudyFailed
 from tests.stack import TOKEN, free_port
 
@@ -61,6 +62,16 @@ def test_submit_file_reuses_finished_cases(gl, done_study, tmp_path, suffix):
     assert gl.wait(study["id"], progress=True, interval=0.2, timeout=60)["state"] == "done"
 
 
+def test_downloads_follow_the_umask(stack, tmp_path, umask):
+    """A fetched file is the user's like any other they create (0644 under umask 022), not 0600."""
+    _, (case_id,) = synthetic.seed_into(stack.env, "client-umask", {"beta_r": [0.11]})
+    with Client(stack.url, TOKEN) as gl:
+        for mask in (0o022, 0o027):
+            umask(mask)
+            path = gl.download_case(case_id, tmp_path / f"case-{mask:o}.nc")
+            assert path.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
 def test_4xx_raises_api_error_with_field_detail(gl):
     bad = {**FIG2_SPEC, "base": {**FIG2_SPEC["base"], "friction_angle_deg": 95}}
     with pytest.raises(ApiError) as info:
@@ -82,6 +93,20 @@ def test_write_without_token_is_refused(stack):
         with pytest.raises(ApiError) as info:
             anonymous.submit(FIG2_SPEC)
     assert info.value.status == 401
+
+
+def test_address_from_the_environment(monkeypatch):
+    """GRAINLAB_URL when set; otherwise GRAINLAB_PORT on 127.0.0.1 (a stack from `GRAINLAB_PORT=N make up`)."""
+    monkeypatch.delenv("GRAINLAB_URL", raising=False)
+    monkeypatch.delenv("GRAINLAB_PORT", raising=False)
+    with Client() as gl:
+        assert gl.url == "http://127.0.0.1:8000"
+    monkeypatch.setenv("GRAINLAB_PORT", "18901")
+    with Client() as gl:
+        assert gl.url == "http://127.0.0.1:18901"
+    monkeypatch.setenv("GRAINLAB_URL", "http://example.invalid:9000/")
+    with Client() as gl:
+        assert gl.url == "http://example.invalid:9000"
 
 
 def test_connection_errors_are_retried_with_bounded_backoff():

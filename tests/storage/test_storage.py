@@ -83,6 +83,34 @@ def test_cancel_is_stored_and_retry_makes_a_new_attempt(settings_env):
         assert case_store.claim_case(session=s, case_id=c1, worker="w1").number == 2
 
 
+def test_progress_counts_what_ran_not_what_was_cancelled(settings_env):
+    """A cancelled or failed case counts as far as it got (a done one whole): a study cancelled
+    before it ran is at 0, not at 100 %."""
+    with session_scope() as s:
+        study = _study(s, beta=(0.0, 0.1, 0.2))
+        sid, (c1, c2, _) = study.id, [c.id for c in study.cases]
+        _finish_done(s, c1)
+        attempt = case_store.claim_case(session=s, case_id=c2, worker="w1")
+        case_store.record_progress(session=s, case_id=c2, attempt_id=attempt.id, progress=0.4, status={})
+        case_store.cancel(session=s, study_id=sid)
+    with session_scope() as s:
+        entry = case_counts(session=s, study_ids=[sid])[sid]
+        assert entry["counts"] == {"done": 1, "cancelled": 2}
+        assert entry["progress_sum"] == pytest.approx(1.4)
+
+
+def test_a_finished_case_keeps_its_last_status_but_no_time_left(settings_env):
+    with session_scope() as s:
+        cid = _study(s, beta=(0.0,)).cases[0].id
+        attempt = case_store.claim_case(session=s, case_id=cid, worker="w1")
+        case_store.record_progress(session=s, case_id=cid, attempt_id=attempt.id, progress=0.9,
+                                   status={"phase": "shear", "eta_s": 2.0})
+        case_store.finish_case(session=s, case_id=cid, attempt_id=attempt.id, outcome="done",
+                               result_path="results/x.nc", checksum="abc", summary={})
+    with session_scope() as s:
+        assert case_store.get_case(session=s, case_id=cid).status == {"phase": "shear"}
+
+
 def test_specimen_is_claimed_once_and_releases_its_cases(settings_env):
     with session_scope() as s:
         study = _study(s)
@@ -101,6 +129,7 @@ def _dataset(n=50):
     x = np.linspace(0, 0.1, n)
     arrays = {name: np.sin(x * (i + 1)) for i, name in enumerate(TRIAXIAL.outputs)}
     arrays["axial_strain"] = x
+    arrays["time"] = 10 * x  # recorded beside the outputs: labelled from the kind's extras
     params = TRIAXIAL.validate({"n_particles": 300}).model_dump(mode="json")
     return results.build_case_dataset(kind_name="triaxial", arrays=arrays, attrs={"peak_deviatoric_stress": 2.0},
                                       params=params, case_hash="h", provenance={"yade_version": "test"})
@@ -111,7 +140,7 @@ def test_netcdf_round_trip_keeps_units_and_provenance(settings_env):
     checksum = results.write_dataset("results/t.nc", ds)
     assert checksum == files.sha256(files.resolve("results/t.nc"))
     back = results.open_dataset("results/t.nc")
-    for name, var in TRIAXIAL.outputs.items():
+    for name, var in {**TRIAXIAL.outputs, "time": TRIAXIAL.extras["time"]}.items():
         assert back[name].attrs["units"] == var.units and back[name].attrs["long_name"]
     np.testing.assert_allclose(back["deviatoric_stress"].values, ds["deviatoric_stress"].values)
     for key in ("case_hash", "yade_version", "script_hash", "grainlab_version", "seed", "param_beta_r"):
@@ -141,6 +170,16 @@ def test_a_failing_writer_leaves_the_old_file_whole(settings_env):
         files.atomic_write("results/keep.nc", boom)
     assert files.sha256(files.resolve("results/keep.nc")) == before
     assert [p.name for p in files.resolve("results").iterdir()] == ["keep.nc"]
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027])
+def test_written_files_follow_the_umask(settings_env, umask, mask):
+    """Results are readable as the user's umask allows (a shared data volume, another account)."""
+    umask(mask)
+    files.atomic_write("results/a.bin", lambda tmp: tmp.write_bytes(b"x"))
+    results.write_dataset("results/t.nc", _dataset())
+    for name in ("a.bin", "t.nc"):
+        assert files.resolve(f"results/{name}").stat().st_mode & 0o777 == 0o666 & ~mask, name
 
 
 def test_paths_cannot_escape_the_data_directory(settings_env):

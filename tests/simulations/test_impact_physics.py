@@ -30,13 +30,16 @@ from .parallel import Jobs
 pytestmark = [
     pytest.mark.physics,
     pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed"),
+    # the rolling-resistance test waits for nine more layers and their runs: 5x its CPU time
+    # (tests/README.md); a hung child is stopped sooner, at TIMEOUT_S
+    pytest.mark.timeout(3000),
 ]
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "simulations" / "scripts" / "impact.py"
 LAYER_M = [4.0, 4.0, 1.2]
 DURATION_S = 0.5
-TIMEOUT_S = 900
+TIMEOUT_S = 600   # one child, a layer the longest: over 10x its CPU time, waiting for a core included
 G = 9.81
 
 

@@ -10,7 +10,7 @@ import yaml
 from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
-from simulations.study import StudySpec, expand
+from simulations.study import SAFE_LOADER, StudySpec, expand, load_yaml
 from storage.models import Study
 from storage.studies import create_study
 
@@ -23,8 +23,6 @@ class BadSpec(ValueError):
         self.errors = errors
 
 
-# libyaml's safe loader when present: the same safe constructor, 5x faster, and its parser caps nesting
-SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 MAX_DEPTH = 32          # a StudySpec is a few levels deep; this is ample
 MAX_NODES = 200_000     # values in the loaded tree, YAML aliases counted as often as they are used
 
@@ -36,7 +34,7 @@ def parse_body(raw: bytes, content_type: str) -> dict[str, Any]:
     try:
         text = raw.decode("utf-8")
         if language == "YAML":
-            data = yaml.load(text, Loader=SAFE_LOADER)  # noqa: S506 - a safe loader: no tags for Python objects
+            data = load_yaml(text)  # SAFE_LOADER: libyaml's safe loader (its parser caps nesting), YAML 1.2 numbers
         else:
             data = json.loads(text, parse_constant=_reject_constant)
     except RecursionError:
@@ -96,4 +94,4 @@ def store_study(*, session: Session, spec: StudySpec, cases: list) -> Study:
                         swept=spec.swept(), cases=cases, rerun=spec.rerun, priority=spec.priority)
 
 
-__all__ = ["BadSpec", "ValidationError", "parse_body", "store_study", "validate_spec"]
+__all__ = ["SAFE_LOADER", "BadSpec", "ValidationError", "parse_body", "store_study", "validate_spec"]

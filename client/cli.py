@@ -71,10 +71,12 @@ def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a study file (YAML or JSON) into a dict; ValueError if it is not one."""
     import yaml
 
+    from simulations.study import load_yaml  # YAML 1.2 numbers (1e-3), as the API reads them
+
     p = Path(path)
     text = p.read_text(encoding="utf-8")
     try:
-        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
+        data = json.loads(text) if p.suffix.lower() == ".json" else load_yaml(text)
     except (ValueError, yaml.YAMLError) as exc:
         raise ValueError(f"{p} is not valid {'JSON' if p.suffix.lower() == '.json' else 'YAML'}: "
                          f"{str(exc).splitlines()[0]}") from None

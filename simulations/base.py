@@ -12,9 +12,10 @@ import json
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
+from pydantic_core import PydanticCustomError
 
 SCRIPTS = Path(__file__).resolve().parent / "scripts"
 
@@ -25,6 +26,24 @@ class Variable:
 
     units: str
     long_name: str
+
+
+def _is_numeric(annotation: Any) -> bool:
+    """Whether a parameter's type is a number or a list of numbers (``list[float] | None`` included)."""
+    if annotation in (int, float):
+        return True
+    return any(_is_numeric(arg) for arg in get_args(annotation) if arg is not type(None))
+
+
+def strict_number(value: Any, info: ValidationInfo, model: type[BaseModel]) -> Any:
+    """Refuse booleans and strings where a parameter is a number (``true`` or ``"0.15"`` is a typo, not 1 or 0.15)."""
+    if not _is_numeric(model.model_fields[info.field_name].annotation):
+        return value
+    for item in value if isinstance(value, list) else [value]:
+        if isinstance(item, (bool, str)):
+            raise PydanticCustomError("number_type", "a number is required, not {given}",
+                                      {"given": f"{type(item).__name__} {item!r}"[:60]})
+    return value
 
 
 def unit(u: str, symbol: str = "") -> dict[str, Any]:
@@ -62,6 +81,11 @@ class MaterialParams(BaseModel):
         "paper", description="'paper': β_r as eqs 6-8 define it; 'yade': β_r passed as YADE's alphaKr.")
     damping: float = Field(0.2, ge=0.0, le=0.9, description="Local (non-viscous) damping of the integrator.",
                            json_schema_extra=unit("1"))
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _strict_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        return strict_number(value, info, cls)
 
 
 @dataclass(frozen=True)

@@ -7,15 +7,38 @@ so a study file is judged the same way everywhere.
 from __future__ import annotations
 
 import itertools
+import json
+import re
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from . import KINDS, get_kind
-from .base import allowed
+from .base import allowed, strict_number
 
 DEFAULT_MAX_CASES = 1000
+MAX_ERRORS = 50  # field errors listed in full; the rest are counted
+
+
+class StudyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """The safe YAML loader (libyaml's when present), reading ``1e-3`` as a number as YAML 1.2 does.
+
+    PyYAML follows YAML 1.1, where a float needs a dot: ``1e-3`` would load as the string "1e-3",
+    which a parameter (strictly a number) refuses.
+    """
+
+
+StudyLoader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                  re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+                                  list("-+0123456789"))
+SAFE_LOADER = StudyLoader
+
+
+def load_yaml(text: str) -> Any:
+    """A study file's YAML text, loaded safely (no Python tags) with YAML 1.2 numbers."""
+    return yaml.load(text, Loader=SAFE_LOADER)  # noqa: S506 - a safe loader: no tags for Python objects
 
 
 class Sweep(BaseModel):
@@ -32,14 +55,26 @@ class Sweep(BaseModel):
         given = [name for name in ("grid", "zip", "cases") if getattr(self, name) is not None]
         if len(given) != 1:
             raise ValueError(f"a sweep has exactly one of grid, zip or cases (got {given or 'none'})")
+        mode = given[0]
+        if not getattr(self, mode):  # grid {}, zip {} or cases []: no point to sweep
+            raise _error(f"an empty {mode} sweeps nothing: give at least one "
+                         f"{'case' if mode == 'cases' else 'parameter with its values'}, or leave "
+                         "sweep out for the base case alone", "sweep_empty", (mode,))
         table = self.grid if self.grid is not None else self.zip
         if table is not None:
             for name, values in table.items():
                 if not values:
-                    raise ValueError(f"sweep values of {name!r} are empty")
+                    raise _error(f"sweep values of {name!r} are empty", "sweep_empty", (mode, name))
             if self.zip is not None and len({len(v) for v in self.zip.values()}) > 1:
                 lengths = {k: len(v) for k, v in self.zip.items()}
                 raise ValueError(f"zip sweep needs equal lengths, got {lengths}")
+        for name, values in (self.grid or {}).items():  # a repeated value would make identical cases
+            seen: dict[str, int] = {}
+            for i, value in enumerate(values):
+                first = seen.setdefault(_canonical(value), i)
+                if first != i:
+                    raise _error(f"{name!r} repeats the value {value!r} (index {first} and {i}); "
+                                 "each value makes its cases once", "sweep_duplicate", ("grid", name, i))
         return self
 
     @property
@@ -54,6 +89,21 @@ class Sweep(BaseModel):
                 names.update(dict.fromkeys(case))
             return list(names)
         return list((self.grid if self.grid is not None else self.zip) or {})
+
+
+def _canonical(value: Any) -> str:
+    """A sweep value as text that is equal for equal numbers (``1`` and ``1.0``, ``[1, 2]`` and ``[1.0, 2.0]``)."""
+    def norm(v: Any) -> Any:
+        if isinstance(v, list):
+            return [norm(x) for x in v]
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+    return json.dumps(norm(value), sort_keys=True, default=repr)
+
+
+def _error(msg: str, kind: str, loc: tuple) -> ValidationError:
+    """A one-error ValidationError at ``loc`` (relative to the model that raises it)."""
+    return ValidationError.from_exception_data("StudySpec", [InitErrorDetails(
+        type=PydanticCustomError(kind, msg.replace("{", "(").replace("}", ")")), loc=loc, input=None)])
 
 
 class StudySpec(BaseModel):
@@ -77,6 +127,11 @@ class StudySpec(BaseModel):
             raise PydanticCustomError("unknown_kind", "unknown kind '{kind}'; allowed: {allowed}",
                                       {"kind": kind, "allowed": ", ".join(sorted(KINDS))})
         return kind
+
+    @field_validator("replicates", "priority", mode="before")
+    @classmethod
+    def _strict_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        return strict_number(value, info, cls)
 
     def swept(self) -> list[str]:
         names = self.sweep.swept() if self.sweep else []
@@ -148,25 +203,52 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
         kind.validate(spec.base)
     except ValidationError as exc:
         collect(exc, {})
-    for overrides, where in _points(spec):
+    identities: dict[str, int] = {}
+    for point, (overrides, where) in enumerate(_points(spec)):
         for rep in range(spec.replicates):
             raw = {**spec.base, **overrides}
             if spec.replicates > 1:
                 raw["seed"] = int(raw.get("seed", kind.params_model.model_fields["seed"].default)) + rep
             try:
-                cases.append(kind.validate(raw))
+                case = kind.validate(raw)
             except ValidationError as exc:
                 collect(exc, where)
+                continue
+            # identical cases (repeated zip positions or cases, replicate seeds meeting a swept
+            # seed) would run twice and give the dataset a repeated coordinate
+            first = identities.setdefault(case.model_dump_json(), len(cases))
+            if first != len(cases):
+                loc = _point_loc(spec, point)
+                msg = (f"case {len(cases)} is identical to case {first} ({_describe(spec, cases[first])}); "
+                       "each case is given once" + ("; replicates add the seeds seed+1, ..." if spec.replicates > 1 else ""))
+                errors.setdefault((loc, msg), InitErrorDetails(
+                    type=PydanticCustomError("sweep_duplicate", msg.replace("{", "(").replace("}", ")")),
+                    loc=loc, input=overrides))
+            cases.append(case)
     if errors:
         raise ValidationError.from_exception_data("StudySpec", list(errors.values()))
     return cases
+
+
+def _point_loc(spec: StudySpec, point: int) -> tuple:
+    """Where sweep point ``point`` was given: ``sweep.cases.3``, ``sweep.zip`` or ``sweep.grid``."""
+    mode = spec.sweep.mode if spec.sweep else None
+    if mode == "cases":
+        return ("sweep", "cases", point)
+    return ("sweep", mode) if mode else ("replicates",)
+
+
+def _describe(spec: StudySpec, case: BaseModel) -> str:
+    values = case.model_dump(mode="json")
+    return ", ".join(f"{name}={values[name]}" for name in spec.swept()) or "the base case"
 
 
 def field_errors(exc: Any, kind: str | None = None) -> list[dict[str, Any]]:
     """A (pydantic or FastAPI) validation error as field errors naming the allowed range."""
     model = KINDS[kind].params_model if kind in KINDS else None
     out = []
-    for err in exc.errors():
+    errors = exc.errors()
+    for err in errors[:MAX_ERRORS]:
         loc = [p for p in err.get("loc", ()) if p != "body"]
         entry: dict[str, Any] = {"loc": loc, "msg": err.get("msg", ""), "type": err.get("type", "")}
         name = _param_name(loc)
@@ -177,6 +259,9 @@ def field_errors(exc: Any, kind: str | None = None) -> list[dict[str, Any]]:
         if entry.get("allowed"):
             entry["msg"] = f"{entry['msg']} (allowed: {entry['allowed']})"
         out.append(entry)
+    if len(errors) > MAX_ERRORS:  # a body of 90,000 unknown keys gets 50 errors and a count, not 90,000
+        out.append({"loc": [], "type": "too_many_errors",
+                    "msg": f"{len(errors) - MAX_ERRORS} more errors not listed (the first {MAX_ERRORS} are)"})
     return out
 
 

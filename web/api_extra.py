@@ -15,7 +15,7 @@ import yaml
 from fastapi import APIRouter, Depends, HTTPException
 
 from core.config import ROOT
-from simulations.study import StudySpec
+from simulations.study import StudySpec, load_yaml
 
 STUDIES_DIR = ROOT / "studies"
 SUFFIXES = (".yaml", ".yml", ".json")
@@ -41,7 +41,7 @@ def _whitelist() -> dict[str, Path]:
 
 def _load(path: Path) -> dict[str, Any]:
     text = path.read_text(encoding="utf-8")
-    data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    data = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
     if not isinstance(data, dict):
         raise ValueError("not a study spec")
     return data

@@ -133,3 +133,46 @@ def test_security_headers_on_pages(client):
     assert r.status_code == 200
     assert r.headers["x-content-type-options"] == "nosniff"
     assert "frame-ancestors 'none'" in r.headers["content-security-policy"]
+
+
+ISSUE_37 = {"name": "x", "kind": "triaxial", "base": {}, "sweep": {"zip": {}}}
+PLAIN = {"name": "x", "kind": "triaxial", "base": {"n_particles": 300}}
+
+
+@pytest.mark.parametrize("path", ["/api/studies", "/api/studies/preview"])
+@pytest.mark.parametrize("body, where, words", [
+    (ISSUE_37, ["sweep", "zip"], "an empty zip sweeps nothing"),
+    ({**PLAIN, "sweep": {"grid": {}}}, ["sweep", "grid"], "an empty grid"),
+    ({**PLAIN, "sweep": {"cases": []}}, ["sweep", "cases"], "an empty cases"),
+    ({**PLAIN, "base": {"beta_r": True}}, ["base", "beta_r"], "a number is required"),
+    ({**PLAIN, "base": {"beta_r": "0.15"}}, ["base", "beta_r"], "0.0 ≤ beta_r ≤ 10.0"),
+    ({**PLAIN, "sweep": {"grid": {"beta_r": [0.1, 0.1]}}}, ["sweep", "grid", "beta_r", 1], "repeats"),
+    ({**PLAIN, "sweep": {"zip": {"beta_r": [0.1, 0.1]}}}, ["sweep", "zip"], "identical to case 0"),
+    ({**PLAIN, "sweep": {"cases": [{"seed": 2}, {"seed": 2.0}]}}, ["sweep", "cases", 1], "identical"),
+    ({**PLAIN, "replicates": "3"}, ["replicates"], "a number is required"),
+])
+def test_empty_sweeps_strict_numbers_and_duplicates_are_422(client, auth, path, body, where, words):
+    r = client.post(path, json=body, headers=auth)
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    assert any(d["loc"] == where for d in detail), detail
+    assert words in json.dumps(detail, ensure_ascii=False), detail
+
+
+def test_yaml_numbers_are_numbers(client, auth):
+    text = "name: y\nkind: triaxial\nbase: {n_particles: 300, inertial_number: 1e-4, beta_r: 2E-1}\n"
+    r = client.post("/api/studies/preview", content=text, headers={"Content-Type": "application/yaml"})
+    assert r.status_code == 200, r.text
+    r = client.post("/api/studies", content=text, headers={**auth, "Content-Type": "application/yaml"})
+    assert r.status_code == 201, r.text
+    params = r.json()["cases"][0]["params"]
+    assert (params["inertial_number"], params["beta_r"]) == (1e-4, 0.2)
+
+
+def test_preview_lists_the_first_errors_and_counts_the_rest(client):
+    text = "name: many\nkind: triaxial\nbase:\n" + "".join(f"  k{i}: 1\n" for i in range(2000))
+    r = client.post("/api/studies/preview", content=text, headers={"Content-Type": "application/yaml"})
+    assert r.status_code == 422
+    detail = r.json()["detail"]
+    assert len(detail) == 51 and detail[0]["loc"][0] == "base"
+    assert detail[-1]["type"] == "too_many_errors" and "1950 more errors" in detail[-1]["msg"]

@@ -159,7 +159,11 @@ def test_yaml_is_loaded_safely(live, tmp_path):
     from api import submission
 
     assert "yaml.load(" not in inspect.getsource(submission).replace("yaml.load(text, Loader=SAFE_LOADER)", "")
-    assert submission.SAFE_LOADER.__name__ in ("CSafeLoader", "SafeLoader")
+    import yaml
+
+    # a safe loader (the study files' one adds YAML 1.2 numbers): no Python-object constructors
+    assert issubclass(submission.SAFE_LOADER, yaml.constructor.SafeConstructor)
+    assert not issubclass(submission.SAFE_LOADER, yaml.constructor.FullConstructor)
     record("security", "YAML with Python tags", requests=len(bodies), let_in=0)
 
 

@@ -67,3 +67,28 @@ def test_every_parameter_has_description_and_unit():
             assert field.description, name
             if field.annotation in (float, int):
                 assert "unit" in (field.json_schema_extra or {}), name
+
+
+def _numeric_fields():
+    from simulations.base import _is_numeric
+
+    for kind in KINDS.values():
+        for name, field in kind.params_model.model_fields.items():
+            if _is_numeric(field.annotation):
+                yield pytest.param(kind.name, name, id=f"{kind.name}-{name}")
+
+
+@pytest.mark.parametrize("kind_name, name", list(_numeric_fields()))
+@pytest.mark.parametrize("value", [True, False, "0.15", "300"])
+def test_numbers_are_strict_a_boolean_or_a_string_is_refused(kind_name, name, value):
+    model = KINDS[kind_name].params_model
+    default = model.model_fields[name].default
+    given = [value] * len(default) if isinstance(default, list) else value
+    with pytest.raises(ValidationError) as err:
+        model.model_validate({name: given})
+    first = err.value.errors()[0]
+    assert first["loc"] == (name,) and first["type"] == "number_type", first
+
+
+def test_integral_floats_still_count_as_integers():
+    assert TRIAXIAL.validate({"n_particles": 2000.0, "seed": 3.0}).n_particles == 2000

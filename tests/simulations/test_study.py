@@ -55,7 +55,7 @@ def test_unknown_parameter_and_kind_are_refused():
 
 
 def test_too_many_cases_refused_before_building_them():
-    s = spec(sweep={"grid": {"seed": list(range(100)), "beta_r": [0.1] * 100}})
+    s = spec(sweep={"grid": {"seed": list(range(100)), "beta_r": [0.01 * i for i in range(100)]}})
     assert count_cases(s) == 10_000
     with pytest.raises(ValidationError, match="10000 cases"):
         expand(s, max_cases=1000)
@@ -80,3 +80,54 @@ def test_base_values_overridden_by_the_sweep_are_still_checked():
     with pytest.raises(ValidationError) as err:
         expand(spec(base={"beta_r": 20}, sweep={"grid": {"beta_r": [0, 0.2]}}))
     assert [e["loc"] for e in err.value.errors()] == [("base", "beta_r")]
+
+
+@pytest.mark.parametrize("sweep, where", [({"zip": {}}, ("sweep", "zip")), ({"grid": {}}, ("sweep", "grid")),
+                                          ({"cases": []}, ("sweep", "cases")),
+                                          ({"zip": {"beta_r": []}}, ("sweep", "zip", "beta_r"))])
+def test_an_empty_sweep_is_refused_naming_it(sweep, where):
+    """Absent means the base case alone; an empty grid, zip or cases list means nothing and is refused."""
+    with pytest.raises(ValidationError) as err:
+        spec(sweep=sweep)
+    assert err.value.errors()[0]["loc"] == where
+
+
+@pytest.mark.parametrize("kw, where", [
+    ({"sweep": {"grid": {"beta_r": [0.1, 0.2, 0.1]}}}, ("sweep", "grid", "beta_r", 2)),
+    ({"sweep": {"grid": {"n_particles": [2000, 2000.0]}}}, ("sweep", "grid", "n_particles", 1)),
+    ({"sweep": {"grid": {"sample_size_m": [[1, 2, 1], [1.0, 2.0, 1.0]]}}}, ("sweep", "grid", "sample_size_m", 1)),
+])
+def test_repeated_grid_values_are_refused_at_the_repeat(kw, where):
+    with pytest.raises(ValidationError) as err:
+        spec(**kw)
+    assert err.value.errors()[0]["loc"] == where
+
+
+@pytest.mark.parametrize("kw, where", [
+    ({"sweep": {"zip": {"beta_r": [0.1, 0.2, 0.1], "seed": [1, 2, 1]}}}, ("sweep", "zip")),
+    ({"sweep": {"cases": [{"beta_r": 0.3}, {"seed": 1}, {}]}}, ("sweep", "cases", 2)),  # both the base case
+    ({"sweep": {"grid": {"seed": [1, 2]}}, "replicates": 2}, ("sweep", "grid")),  # seed 2 twice
+])
+def test_sweeps_that_expand_to_identical_cases_are_refused(kw, where):
+    with pytest.raises(ValidationError) as err:
+        expand(spec(**kw))
+    assert [e["loc"] for e in err.value.errors()] == [where]
+    assert "identical" in err.value.errors()[0]["msg"]
+
+
+def test_yaml_files_read_exponent_numbers_as_numbers():
+    from simulations.study import load_yaml
+
+    data = load_yaml("a: 1e-3\nb: -2E+5\nc: 1.5e-3\nd: '1e-3'\ne: 1e3x\nf: 7\n")
+    assert data == {"a": 1e-3, "b": -2e5, "c": 1.5e-3, "d": "1e-3", "e": "1e3x", "f": 7}
+    with pytest.raises(Exception, match="could not determine a constructor"):
+        load_yaml("a: !!python/name:os.system x\n")
+
+
+def test_error_lists_are_capped_with_a_count():
+    from simulations.study import MAX_ERRORS, field_errors
+
+    with pytest.raises(ValidationError) as err:
+        expand(spec(base={f"k{i}": 1 for i in range(MAX_ERRORS + 7)}))
+    out = field_errors(err.value, "triaxial")
+    assert len(out) == MAX_ERRORS + 1 and out[-1]["msg"].startswith("7 more errors")

@@ -1,4 +1,4 @@
-"""Submissions rate-limited per token: an in-process token bucket per caller.
+"""Submissions (and previews) rate-limited per caller: an in-process token bucket per caller.
 
 ``GRAINLAB_RATE_LIMIT_PER_MIN`` submissions a minute, with bursts of as many;
 over it the API answers 429 with ``Retry-After``. The bucket is kept per API
@@ -17,7 +17,7 @@ from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
 
-from .deps import SettingsDep, require_write
+from .deps import Credentials, SettingsDep, _matches, _token, require_write
 
 
 class TokenBucket:
@@ -58,13 +58,27 @@ _lock = threading.Lock()
 
 def limit_submissions(request: Request, token: Annotated[str, Depends(require_write)],
                       settings: SettingsDep) -> None:
+    _take(request, settings, hashlib.sha256(token.encode()).hexdigest(), "submissions", "token")
+
+
+def limit_previews(request: Request, credentials: Credentials, settings: SettingsDep) -> None:
+    """Previews need no token but cost as much as a submission to validate: the same rate, per
+    write token when one is given, else per client address (a made-up token does not reset it)."""
+    token = _token(credentials)
+    if _matches(token, settings.api_token):
+        key, per = hashlib.sha256(token.encode()).hexdigest(), "token"
+    else:
+        key, per = "address:" + (request.client.host if request.client else ""), "client address"
+    _take(request, settings, "preview:" + key, "previews", per)
+
+
+def _take(request: Request, settings, key: str, what: str, per: str) -> None:
     if settings.rate_limit_per_min <= 0:
         return
-    key = hashlib.sha256(token.encode()).hexdigest()
     wait = _bucket(request, settings.rate_limit_per_min).take(key)
     if wait > 0:
-        raise HTTPException(429, f"too many submissions: at most {settings.rate_limit_per_min:g} a minute per "
-                                 f"token; retry in {math.ceil(wait)} s",
+        raise HTTPException(429, f"too many {what}: at most {settings.rate_limit_per_min:g} a minute per "
+                                 f"{per}; retry in {math.ceil(wait)} s",
                             headers={"Retry-After": str(math.ceil(wait))})
 
 

@@ -39,7 +39,7 @@ class Settings(BaseSettings):
     case_time_limit_s: float = Field(6 * 3600, gt=0, description="A case's child is killed after this long.")
     max_cases_per_study: int = Field(1000, ge=1)
     max_body_bytes: int = Field(1_000_000, ge=1024)
-    rate_limit_per_min: float = Field(120.0, ge=0, description="Study submissions per minute and token "
+    rate_limit_per_min: float = Field(120.0, ge=0, description="Study submissions (and previews) a minute per caller "
                                                                  "(bursts of as many); 0 turns the limit off.")
     allowed_origins: str = Field("", description="Comma-separated extra origins allowed to send writes "
                                                  "(the API's own origin always is).")

@@ -220,7 +220,9 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
             if first != len(cases):
                 loc = _point_loc(spec, point)
                 msg = (f"case {len(cases)} is identical to case {first} ({_describe(spec, cases[first])}); "
-                       "each case is given once" + ("; replicates add the seeds seed+1, ..." if spec.replicates > 1 else ""))
+                       "each case is given once")
+                if spec.replicates > 1:
+                    msg += "; replicates add the seeds seed+1, ..."
                 errors.setdefault((loc, msg), InitErrorDetails(
                     type=PydanticCustomError("sweep_duplicate", msg.replace("{", "(").replace("}", ")")),
                     loc=loc, input=overrides))

@@ -7,6 +7,7 @@ import json
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response, StreamingResponse
 from pydantic import ValidationError
 
@@ -18,7 +19,7 @@ from workers import dispatch
 
 from ..cache import VersionedCache
 from ..deps import Offset, SessionDep, SettingsDep, StudyId, WriteToken, require_read
-from ..ratelimit import limit_submissions
+from ..ratelimit import limit_previews, limit_submissions
 from ..errors import field_errors, unprocessable
 from ..schemas import CancelResult, CasePage, ErrorBody, Preview, StudyCreated, StudyPage, StudyPublic
 from ..submission import BadSpec, parse_body, store_study, validate_spec
@@ -30,7 +31,7 @@ SPEC_BODY = {"requestBody": {"required": True, "content": {
     "application/json": {"schema": {"$ref": "#/components/schemas/StudySpec"}},
     "application/yaml": {"schema": {"$ref": "#/components/schemas/StudySpec"}}}}}
 ERRORS = {401: {"model": ErrorBody}, 413: {"model": ErrorBody}, 422: {"model": ErrorBody}}
-SUBMIT_ERRORS = {**ERRORS, 429: {"model": ErrorBody, "description": "Too many submissions for this token",
+SUBMIT_ERRORS = {**ERRORS, 429: {"model": ErrorBody, "description": "Too many requests from this caller",
                                  "headers": {"Retry-After": {"schema": {"type": "integer"},
                                                              "description": "seconds to wait"}}}}
 
@@ -39,7 +40,13 @@ async def _read_spec(request: Request, max_bytes: int, max_cases: int):
     raw = await request.body()
     if len(raw) > max_bytes:
         raise HTTPException(413, f"the body is {len(raw)} bytes; at most {max_bytes} allowed")
-    data = parse_body(raw, request.headers.get("content-type", "application/json"))
+    # parsing and validating a large body takes CPU time: in a thread, so other requests go on
+    return await run_in_threadpool(_parse_spec, raw, request.headers.get("content-type", "application/json"),
+                                   max_cases)
+
+
+def _parse_spec(raw: bytes, content_type: str, max_cases: int):
+    data = parse_body(raw, content_type)
     try:
         return validate_spec(data, max_cases=max_cases)
     except ValidationError as exc:
@@ -62,7 +69,8 @@ async def submit_study(request: Request, session: SessionDep, settings: Settings
     return StudyCreated(**public.model_dump(), cases=rows)
 
 
-@router.post("/preview", response_model=Preview, openapi_extra=SPEC_BODY, responses=ERRORS)
+@router.post("/preview", response_model=Preview, openapi_extra=SPEC_BODY, responses=SUBMIT_ERRORS,
+             dependencies=[Depends(limit_previews)])
 async def preview_study(request: Request, settings: SettingsDep):
     """Validate a StudySpec and list its cases without storing anything."""
     try:

@@ -176,3 +176,18 @@ def test_preview_lists_the_first_errors_and_counts_the_rest(client):
     detail = r.json()["detail"]
     assert len(detail) == 51 and detail[0]["loc"][0] == "base"
     assert detail[-1]["type"] == "too_many_errors" and "1950 more errors" in detail[-1]["msg"]
+
+
+def test_preview_is_rate_limited_like_a_submission(monkeypatch, settings_env, auth):
+    """Previews need no token: a made-up token per request does not escape the per-address limit."""
+    from api.main import create_app
+    from core.config import get_settings
+
+    monkeypatch.setenv("GRAINLAB_RATE_LIMIT_PER_MIN", "3")
+    get_settings.cache_clear()
+    with TestClient(create_app()) as c:
+        codes = [c.post("/api/studies/preview", json=SPEC, headers={"Authorization": f"Bearer made-up-{i}"})
+                 for i in range(4)]
+        assert [r.status_code for r in codes] == [200, 200, 200, 429], codes[-1].text
+        assert int(codes[-1].headers["Retry-After"]) >= 1 and "client address" in codes[-1].json()["detail"]
+        assert c.post("/api/studies/preview", json=SPEC, headers=auth).status_code == 200  # its own bucket

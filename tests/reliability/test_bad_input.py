@@ -200,3 +200,39 @@ def test_oversized_bodies_are_refused_before_they_are_read(api):
                               b"Content-Length: 12abc\r\n\r\n{}")
     assert 400 <= status < 500, status
     record("bad input", "oversized bodies", requests=3, refused=3, stored=0)
+
+
+def _base36(n: int) -> str:
+    digits = "0123456789abcdefghijklmnopqrstuvwxyz"
+    out = ""
+    while True:
+        n, r = divmod(n, 36)
+        out = digits[r] + out
+        if not n:
+            return out
+
+
+def test_a_large_preview_is_parsed_off_the_event_loop_and_its_errors_capped(api):
+    """90,000 unknown keys: 50 errors and a count come back, and a GET meanwhile is not kept waiting."""
+    import threading
+
+    body = "name: big\nkind: triaxial\nbase:\n" + "".join(f" x{_base36(i)}: 1\n" for i in range(90_000))  # 0.9 MB
+    done: dict[str, float] = {}
+
+    def preview():
+        with api.client() as c:
+            r = c.post("/api/studies/preview", content=body, headers={"Content-Type": "application/yaml"}, timeout=60)
+        done["preview"] = time.monotonic()
+        done["status"], done["detail"] = r.status_code, r.json()["detail"]
+
+    thread = threading.Thread(target=preview)
+    thread.start()
+    time.sleep(0.3)  # the body is being parsed
+    with api.client() as c:
+        assert c.get("/api/studies?limit=1").status_code == 200
+    answered = time.monotonic()
+    thread.join(60)
+    assert done["status"] == 422 and len(done["detail"]) == 51, done.get("status")
+    assert done["detail"][-1]["msg"].startswith("89950 more errors")
+    assert answered < done["preview"], "the GET waited for the preview: it is parsed on the event loop"
+    record("bad input", "90,000 unknown keys in a preview", requests=2, refused=1, stored=0)

@@ -9,7 +9,7 @@ from sqlalchemy.exc import DataError
 
 from core import __version__
 from core.config import get_settings
-from simulations.study import StudySpec
+from simulations.spec_schema import study_spec_schemas
 from storage.files import StorageError
 
 from .errors import request_validation_handler
@@ -40,14 +40,13 @@ def create_app() -> FastAPI:
 
     original = app.openapi
 
-    def openapi():  # StudySpec is read from the raw body (JSON or YAML); publish its schema
-        schema = original()
-        components = schema.setdefault("components", {}).setdefault("schemas", {})
-        spec_schema = StudySpec.model_json_schema(ref_template="#/components/schemas/{model}")
-        components.update(spec_schema.pop("$defs", {}))
-        components["StudySpec"] = spec_schema
-        _document_errors(schema)
-        return schema
+    def openapi():  # StudySpec is read from the raw body (JSON or YAML); publish its schema, typed by kind
+        if app.openapi_schema is None:
+            schema = original()
+            schema.setdefault("components", {}).setdefault("schemas", {}).update(
+                study_spec_schemas(settings.max_cases_per_study))
+            _document_errors(schema)
+        return app.openapi_schema
 
     app.openapi = openapi
     return app

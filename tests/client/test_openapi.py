@@ -6,6 +6,7 @@ import httpx
 import pytest
 
 from client.api import ENDPOINTS
+from simulations import KINDS
 
 # Fields the client and the CLI read from each response model.
 USED_FIELDS = {
@@ -92,10 +93,50 @@ def test_submission_body_is_the_study_spec(openapi):
     assert body["required"]
     for media in ("application/json", "application/yaml"):
         assert _ref(body["content"][media]["schema"]) == "StudySpec"
-    spec = openapi["components"]["schemas"]["StudySpec"]
-    assert {"name", "kind", "base", "sweep"} <= set(spec["properties"]) and {"name", "kind"} <= set(spec["required"])
-    sweep = openapi["components"]["schemas"]["Sweep"]["properties"]
-    assert {"grid", "zip", "cases"} <= set(sweep)
+    schemas = openapi["components"]["schemas"]
+    assert set(schemas["StudySpec"]["discriminator"]["mapping"]) == set(KINDS)
+    for variant in schemas["StudySpec"]["oneOf"]:
+        spec = schemas[_ref(variant)]
+        assert {"name", "kind", "base", "sweep"} <= set(spec["properties"]) and {"name", "kind"} <= set(spec["required"])
+
+
+def _numeric(prop: dict) -> bool:
+    return prop.get("type") in ("number", "integer") or any(_numeric(p) for p in prop.get("anyOf", []))
+
+
+def _bounded(prop: dict) -> bool:
+    if prop.get("type") in ("number", "integer"):
+        return {"minimum", "exclusiveMinimum"} & set(prop) and {"maximum", "exclusiveMaximum"} & set(prop)
+    if prop.get("type") == "array":
+        return _bounded(prop["items"])
+    return all(_bounded(p) for p in prop.get("anyOf", []) if p.get("type") != "null")
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_study_body_is_typed_by_kind_down_to_each_parameter(openapi, kind):
+    """What a fuzzer needs to reach the sweep logic: base is the kind's parameter model (not a bare
+    object), sweep one of grid / zip / cases with each parameter's own type, every number bounded."""
+    schemas = openapi["components"]["schemas"]
+    spec = schemas[schemas["StudySpec"]["discriminator"]["mapping"][kind].rsplit("/", 1)[-1]]
+    assert spec["properties"]["kind"]["const"] == kind
+    base = schemas[_ref(spec["properties"]["base"]) or "(untyped)"]
+    model = KINDS[kind].params_model
+    assert base["type"] == "object" and base["additionalProperties"] is False
+    assert set(base["properties"]) == set(model.model_fields)
+    numbers = {name for name, prop in base["properties"].items() if _numeric(prop)}
+    assert "beta_r" in numbers and all(_bounded(base["properties"][n]) for n in numbers), numbers
+    for name in ("replicates", "priority"):
+        assert _bounded(spec["properties"][name]), name
+    sweep = schemas[_ref(spec["properties"]["sweep"]["anyOf"][0])]
+    modes = {next(iter(m["required"])): m["properties"] for m in sweep["oneOf"]}
+    assert set(modes) == {"grid", "zip", "cases"}
+    for mode in ("grid", "zip"):
+        table = modes[mode][mode]
+        assert table["minProperties"] == 1 and table["additionalProperties"] is False
+        values = table["properties"]["beta_r"]
+        assert values["minItems"] == 1 and values["uniqueItems"] and _bounded(values)
+        assert set(table["properties"]) == set(model.model_fields)
+    assert _ref(modes["cases"]["cases"]["items"]) == model.__name__ and modes["cases"]["cases"]["minItems"] == 1
 
 
 def test_study_cases_paging_parameters(openapi):

@@ -2,18 +2,20 @@
 
 from __future__ import annotations
 
-from fastapi import FastAPI
+import re
+
+from fastapi import FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DataError
 
 from core import __version__
 from core.config import get_settings
-from simulations.spec_schema import study_spec_schemas
 from storage.files import StorageError
 
 from .errors import request_validation_handler
 from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
+from .openapi import document
 from .routes import cases, meta, specimens, studies
 
 
@@ -29,6 +31,7 @@ def create_app() -> FastAPI:
     app.add_exception_handler(OverflowError, _out_of_range)
     app.add_exception_handler(DataError, _out_of_range)
     app.add_exception_handler(StorageError, _refused_path)
+    app.add_exception_handler(405, _method_not_allowed)
     app.include_router(meta.router)
     app.include_router(studies.router)
     app.include_router(cases.router)
@@ -38,17 +41,7 @@ def create_app() -> FastAPI:
 
     mount_dashboard(app)
 
-    original = app.openapi
-
-    def openapi():  # StudySpec is read from the raw body (JSON or YAML); publish its schema, typed by kind
-        if app.openapi_schema is None:
-            schema = original()
-            schema.setdefault("components", {}).setdefault("schemas", {}).update(
-                study_spec_schemas(settings.max_cases_per_study))
-            _document_errors(schema)
-        return app.openapi_schema
-
-    app.openapi = openapi
+    document(app, settings)
     return app
 
 
@@ -58,33 +51,30 @@ async def _out_of_range(_request, exc: Exception) -> JSONResponse:
                         status_code=422)
 
 
+async def _method_not_allowed(request: Request, exc: HTTPException) -> JSONResponse:
+    """405 naming in ``Allow`` every method the documented path has (Starlette names only the first
+    route's: ``OPTIONS /api/studies`` said POST, not GET and POST)."""
+    allow = _documented_methods(request.app.openapi()["paths"], request.url.path)
+    headers = {**(exc.headers or {}), **({"Allow": ", ".join(allow)} if allow else {})}
+    return JSONResponse({"detail": exc.detail}, status_code=405, headers=headers)
+
+
+def _documented_methods(paths: dict, path: str) -> list[str]:
+    """The methods of the OpenAPI path ``path`` is (a literal path before a template's match)."""
+    if path in paths:
+        return sorted(m.upper() for m in paths[path])
+    for template, operations in paths.items():
+        if re.fullmatch(re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(template)), path):
+            return sorted(m.upper() for m in operations)
+    return []
+
+
 async def _refused_path(_request, exc: Exception) -> JSONResponse:
     """A stored path that resolves outside the data directory (a tampered database row) is never served."""
     import logging
 
     logging.getLogger("grainlab.api").error("refused to serve a stored path: %s", exc)
     return JSONResponse({"detail": "this file is not available"}, status_code=404)
-
-
-ERROR_CONTENT = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
-BINARY = {"schema": {"type": "string", "format": "binary"}}
-
-
-def _document_errors(schema: dict) -> None:
-    """Every 4xx is an ErrorBody (field-level for 422); reads may answer 401 when a read token is set."""
-    for path, operations in schema["paths"].items():
-        for operation in operations.values():
-            responses = operation.setdefault("responses", {})
-            if path.startswith(("/api/studies", "/api/cases")):
-                responses.setdefault("401", {"description": "Missing or wrong bearer token"})
-            for code, response in responses.items():
-                if code.startswith("4"):
-                    response["content"] = ERROR_CONTENT
-                    response.setdefault("description", "Error")
-                elif code == "200" and "application/x-netcdf" in response.get("content", {}):
-                    response["content"] = {"application/x-netcdf": BINARY}
-    for name in ("HTTPValidationError", "ValidationError"):
-        schema["components"]["schemas"].pop(name, None)
 
 
 app = create_app()

@@ -67,7 +67,7 @@ class Sweep(BaseModel):
                     raise _error(f"sweep values of {name!r} are empty", "sweep_empty", (mode, name))
             if self.zip is not None and len({len(v) for v in self.zip.values()}) > 1:
                 lengths = {k: len(v) for k, v in self.zip.items()}
-                raise ValueError(f"zip sweep needs equal lengths, got {lengths}")
+                raise _error(f"zip sweep needs equal lengths, got {lengths}", "zip_lengths", ("zip",))
         for name, values in (self.grid or {}).items():  # a repeated value would make identical cases
             seen: dict[str, int] = {}
             for i, value in enumerate(values):
@@ -205,15 +205,20 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
         collect(exc, {})
     identities: dict[str, int] = {}
     for point, (overrides, where) in enumerate(_points(spec)):
+        raw = {**spec.base, **overrides}
+        try:  # the point itself first: replicate seeds are counted from its validated seed
+            case = kind.validate(raw)
+        except ValidationError as exc:
+            collect(exc, where)
+            continue
+        seed = case.seed
         for rep in range(spec.replicates):
-            raw = {**spec.base, **overrides}
-            if spec.replicates > 1:
-                raw["seed"] = int(raw.get("seed", kind.params_model.model_fields["seed"].default)) + rep
-            try:
-                case = kind.validate(raw)
-            except ValidationError as exc:
-                collect(exc, where)
-                continue
+            if rep:
+                try:
+                    case = kind.validate({**raw, "seed": seed + rep})
+                except ValidationError as exc:
+                    collect(exc, where)
+                    continue
             # identical cases (repeated zip positions or cases, replicate seeds meeting a swept
             # seed) would run twice and give the dataset a repeated coordinate
             first = identities.setdefault(case.model_dump_json(), len(cases))
@@ -223,7 +228,7 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
                        "each case is given once")
                 if spec.replicates > 1:
                     msg += "; replicates add the seeds seed+1, ..."
-                errors.setdefault((loc, msg), InitErrorDetails(
+                errors.setdefault((loc, "sweep_duplicate"), InitErrorDetails(  # once per point
                     type=PydanticCustomError("sweep_duplicate", msg.replace("{", "(").replace("}", ")")),
                     loc=loc, input=overrides))
             cases.append(case)

@@ -104,7 +104,7 @@ def _study(session, study_id: int):
 _study_bodies = VersionedCache()
 
 
-@router.get("/{study_id}", response_model=StudyPublic, responses={404: {"model": ErrorBody}})
+@router.get("/{study_id:int}", response_model=StudyPublic, responses={404: {"model": ErrorBody}})  # not /preview
 async def study(study_id: StudyId) -> Response:
     """A study's state, counts of cases by state and progress 0..1."""
     # What every dashboard and client polls. It runs on the event loop, not in the thread

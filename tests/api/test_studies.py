@@ -55,7 +55,7 @@ def test_writes_need_the_token(client, auth):
     ({**SPEC, "base": {"beta_rr": 0.1}}, None, ["base", "beta_rr"], "Extra inputs"),
     ({**SPEC, "kind": "shear-box"}, None, ["kind"], "allowed: impact, triaxial"),
     ({**SPEC, "sweep": {"grid": {"seed": list(range(2000))}}}, None, ["sweep"], "at most 1000"),
-    ({**SPEC, "sweep": {"zip": {"beta_r": [0, 1], "seed": [1]}}}, None, ["sweep"], "equal lengths"),
+    ({**SPEC, "sweep": {"zip": {"beta_r": [0, 1], "seed": [1]}}}, None, ["sweep", "zip"], "equal lengths"),
     ({"kind": "triaxial"}, None, ["name"], "required"),
     ('{"name": "x", "kind": "triaxial", "base": {"beta_r": NaN}}', "application/json", [], "NaN"),
     ("name: [unclosed\n", "application/yaml", [], "not valid YAML"),
@@ -191,3 +191,11 @@ def test_preview_is_rate_limited_like_a_submission(monkeypatch, settings_env, au
         assert [r.status_code for r in codes] == [200, 200, 200, 429], codes[-1].text
         assert int(codes[-1].headers["Retry-After"]) >= 1 and "client address" in codes[-1].json()["detail"]
         assert c.post("/api/studies/preview", json=SPEC, headers=auth).status_code == 200  # its own bucket
+
+
+def test_a_wrong_method_gets_405_naming_every_method_of_the_path(client):
+    r = client.options("/api/studies")
+    assert r.status_code == 405 and r.headers["allow"] == "GET, POST"
+    r = client.get("/api/studies/preview")  # not a study id: the path has POST only
+    assert r.status_code == 405 and r.headers["allow"] == "POST"
+    assert client.delete("/api/studies/1").headers["allow"] == "GET"

@@ -1,26 +1,21 @@
-"""Bad input against the live API: Schemathesis over /openapi.json (no 5xx, every response as documented),
+"""Bad input against the live API: Schemathesis over /openapi.json (every check, stateful links; fuzz.py),
 then the classes of bad study files a user or a script sends, each refused with a 4xx naming the problem.
 (tests/api/test_studies.py covers the basic cases in-process; these go further, over real HTTP.)"""
 
 from __future__ import annotations
 
 import json
-import re
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import httpx
 import pytest
 
 from tests.stack import TOKEN, Stack
 
+from . import fuzz
 from .common import raw_http, record, wait_for
 
-CHECKS = ("not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,"
-          "response_schema_conformance,negative_data_rejection")
-ST = str(Path(sys.executable).parent / "st")
+STUDY_BODIES = ("--include-name", "POST /api/studies", "--include-name", "POST /api/studies/preview")
 
 
 @pytest.fixture(scope="module")
@@ -44,40 +39,26 @@ def _answers(stack: Stack) -> bool:
         return False
 
 
-def _schemathesis(api: Stack, *args: str, timeout: float = 150) -> tuple[int, str]:
-    argv = [ST, "run", f"{api.url}/openapi.json", "--checks", CHECKS, "-H", f"Authorization: Bearer {TOKEN}",
-            "--seed", "20261212", "--workers", "2", "--request-timeout", "20", "--no-color", *args]
-    out = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, cwd=api.data_dir)
-    return out.returncode, out.stdout + out.stderr
-
-
-def _generated(output: str) -> int:
-    found = re.search(r"(\d+) generated", output)
-    return int(found.group(1)) if found else 0
-
-
-def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(api):
+def test_schemathesis_every_check_fuzzing_and_stateful_links(api):
+    """Every stock check (fuzz_hooks.py for the study bodies), a fixed seed, bounded examples: the
+    study bodies fuzzed harder (the typed schema brings them to sweep expansion), then every
+    operation with the stateful links (a created study, read, cancelled, its cases retried)."""
     t0 = time.monotonic()
     # This stack has no worker on its queue, so its health answers 503 (documented) by design:
     health = httpx.get(f"{api.url}/api/health", timeout=10)
     assert health.status_code == 503 and health.json()["workers"] == [], health.text
-    # Fuzzing every other operation (positive and negative data).
-    rc, out = _schemathesis(api, "--phases", "examples,fuzzing", "--max-examples", "150",
-                            "--exclude-path", "/api/health")
-    fuzzed = _generated(out)
-    assert rc == 0, out[-6000:]
-    # The coverage phase (boundary values of every parameter), except the StudySpec bodies: Schemathesis
-    # 4.32's coverage walker crashes inside itself on that schema; fuzzing above covers them.
-    rc, out2 = _schemathesis(api, "--phases", "coverage", "--exclude-path-regex",
-                             r"^/api/(studies(/preview)?|health)$")
-    covered = _generated(out2)
-    assert rc == 0, out2[-6000:]
+    bodies = fuzz.run(api.url, TOKEN, examples=100, seed=20261212, phases="examples,fuzzing", cwd=api.data_dir,
+                      timeout=150, extra=STUDY_BODIES)
+    assert bodies.returncode == 0, bodies.output[-6000:]
+    every = fuzz.run(api.url, TOKEN, examples=10, seed=20261212, cwd=api.data_dir, timeout=150)
+    assert every.returncode == 0, every.output[-6000:]
+    assert "Stateful" in every.output and every.failures == [], every.output[-3000:]
     log = (api.data_dir / "api.log").read_text()
     assert " 500 " not in log and "Traceback" not in log, log[-4000:]
-    total = fuzzed + covered
-    record("bad input", "Schemathesis: generated requests over /openapi.json (fuzzing + coverage)",
+    total = bodies.requests + every.requests
+    record("bad input", "Schemathesis: every check, fuzzing + stateful links over /openapi.json",
            requests=total, server_errors=0, schema_mismatches=0, seconds=round(time.monotonic() - t0, 1))
-    assert total >= 2000, (fuzzed, covered)
+    assert bodies.requests >= 100 and every.requests >= 200, (bodies.requests, every.requests)
 
 
 SPEC = {"name": "bad-input", "kind": "triaxial", "base": {"n_particles": 300}}

@@ -131,3 +131,12 @@ def test_error_lists_are_capped_with_a_count():
         expand(spec(base={f"k{i}": 1 for i in range(MAX_ERRORS + 7)}))
     out = field_errors(err.value, "triaxial")
     assert len(out) == MAX_ERRORS + 1 and out[-1]["msg"].startswith("7 more errors")
+
+
+@pytest.mark.parametrize("seed", [".exe", None, [1], True, 1.5])
+def test_replicates_count_from_a_validated_seed(seed):
+    """Found by the fuzz run: int(seed) + rep on the raw value was a 500 (".exe", None) or read
+    true and 1.5 as 1; the point's seed is validated first."""
+    with pytest.raises(ValidationError) as err:
+        expand(spec(replicates=2, sweep={"cases": [{"seed": seed}]}))
+    assert {e["loc"] for e in err.value.errors()} == {("sweep", "cases", 0, "seed")}

@@ -13,7 +13,8 @@ PAPER_BOX_M = (2.9, 5.8, 2.9)
 PAPER_PARTICLES = 10_000
 PAPER_RADIUS_M = 0.1
 
-Length = Annotated[float, Field(gt=0.01, le=1000.0)]
+BOX_LOW_M, BOX_HIGH_M = 0.01, 1000.0
+Length = Annotated[float, Field(gt=BOX_LOW_M, le=BOX_HIGH_M)]
 
 
 class TriaxialParams(MaterialParams):
@@ -40,7 +41,13 @@ class TriaxialParams(MaterialParams):
     def _fill_box(self) -> "TriaxialParams":
         if self.sample_size_m is None:
             scale = (self.n_particles / PAPER_PARTICLES) ** (1 / 3) * self.mean_radius_m / PAPER_RADIUS_M
-            self.sample_size_m = [round(side * scale, 6) for side in PAPER_BOX_M]
+            box = [round(side * scale, 6) for side in PAPER_BOX_M]
+            # the scaled box must itself be a valid sample_size_m (the case's params are re-validated)
+            if not all(BOX_LOW_M < side <= BOX_HIGH_M for side in box):
+                raise ValueError(f"sample_size_m: the box scaled from n_particles and mean_radius_m is {box} m, "
+                                 f"outside {BOX_LOW_M} < side ≤ {BOX_HIGH_M} m; give sample_size_m, or change "
+                                 "mean_radius_m")
+            self.sample_size_m = box
         return self
 
 

@@ -92,3 +92,13 @@ def test_numbers_are_strict_a_boolean_or_a_string_is_refused(kind_name, name, va
 
 def test_integral_floats_still_count_as_integers():
     assert TRIAXIAL.validate({"n_particles": 2000.0, "seed": 3.0}).n_particles == 2000
+
+
+@pytest.mark.parametrize("given", [{"n_particles": 100, "mean_radius_m": 1e-4},
+                                   {"n_particles": 200_000, "mean_radius_m": 10}])
+def test_a_scaled_box_outside_its_own_bounds_is_refused(given):
+    """Found by the property test: the box scaled from n_particles and mean_radius_m was stored
+    although it would not validate as a sample_size_m (0.0029 m, 1573 m)."""
+    with pytest.raises(ValidationError, match="sample_size_m: the box scaled"):
+        TRIAXIAL.validate(given)
+    assert TRIAXIAL.validate({**given, "sample_size_m": [1, 2, 1]}).sample_size_m == [1, 2, 1]

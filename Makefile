@@ -15,7 +15,7 @@ TEST_JOBS ?= 2
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test test-budget up down status install test-deps validate-triaxial validate-impact reliability clean
+.PHONY: demo test test-budget up down status install test-deps validate-triaxial validate-impact reliability fuzz clean
 
 install:
 	@bin/stack install
@@ -51,6 +51,14 @@ test-budget: test-deps
 # Run tests/reliability/ RUNS times against real processes and write the table in docs/reliability.md.
 reliability: test-deps
 	.venv/bin/python -m tests.reliability.report --runs $(RUNS)
+
+# Schemathesis at length (tests/reliability/fuzz.py): every check, coverage, fuzzing and stateful
+# links on an API-only stack (nothing runs YADE); its figures go into docs/reliability.md.
+FUZZ_EXAMPLES ?= 200
+FUZZ_SEED ?= 37
+fuzz: test-deps
+	.venv/bin/python -m tests.reliability.fuzz --examples $(FUZZ_EXAMPLES) --seed $(FUZZ_SEED) \
+	  --phases examples,coverage,fuzzing,stateful
 
 validate-triaxial: up
 	.venv/bin/python -m validation.triaxial --url $(URL) --particles $(N)

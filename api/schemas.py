@@ -3,9 +3,16 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
+
+from simulations import KINDS
+
+# A case's parameters, in the document as its kind's parameter model (published by api/openapi.py)
+CaseParams = Annotated[dict[str, Any], WithJsonSchema({
+    "anyOf": [{"$ref": f"#/components/schemas/{kind.params_model.__name__}"} for kind in KINDS.values()],
+    "description": "Every parameter of the case's kind, defaults filled."})]
 
 
 class FieldError(BaseModel):
@@ -38,7 +45,7 @@ class CasePublic(BaseModel):
     study_id: int
     kind: str
     hash: str
-    params: dict[str, Any]
+    params: CaseParams
     point: dict[str, Any] = Field(..., description="The swept parameters' values for this case.")
     state: str = Field(..., description="queued, preparing, running, done, failed or cancelled")
     progress: float = Field(..., ge=0, le=1)

@@ -116,7 +116,7 @@ class StudySpec(BaseModel):
     base: dict[str, Any] = Field(default_factory=dict, description="Parameters shared by every case.")
     sweep: Sweep | None = None
     replicates: int = Field(1, ge=1, le=100, description="Seeds per point: seed, seed+1, ...")
-    rerun: bool = Field(False, description="Run again even when an identical case has finished.")
+    rerun: bool = Field(False, strict=True, description="Run again even when an identical case has finished.")
     priority: int = Field(0, ge=0, le=9, description="Higher runs first.")
     description: str = Field("", max_length=2000)
 

@@ -137,6 +137,8 @@ def test_study_body_is_typed_by_kind_down_to_each_parameter(openapi, kind):
         assert values["minItems"] == 1 and values["uniqueItems"] and _bounded(values)
         assert set(table["properties"]) == set(model.model_fields)
     assert _ref(modes["cases"]["cases"]["items"]) == model.__name__ and modes["cases"]["cases"]["minItems"] == 1
+    case_params = schemas["CasePublic"]["properties"]["params"]["anyOf"]
+    assert model.__name__ in {_ref(p) for p in case_params}, "a case's params are untyped again"
 
 
 def test_study_cases_paging_parameters(openapi):

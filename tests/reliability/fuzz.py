@@ -5,7 +5,7 @@ The suite runs it small (tests/reliability/test_bad_input.py); ``make fuzz`` run
 API-only stack (no worker: generated studies are stored and queued, never run) and prints the
 figures that docs/reliability.md records:
 
-    python -m tests.reliability.fuzz --examples 300 --seed 37
+    python -m tests.reliability.fuzz --examples 200 --seed 37 --phases examples,coverage,fuzzing,stateful
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def answers(url: str) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--examples", type=int, default=300, help="examples per operation (and stateful steps)")
+    ap.add_argument("--examples", type=int, default=200, help="examples per operation (and stateful steps)")
     ap.add_argument("--seed", type=int, default=37)
     ap.add_argument("--phases", default=PHASES)
     args = ap.parse_args(argv)

@@ -57,6 +57,17 @@ async def require_read(request: Request, credentials: Credentials, config: Setti
                             headers={"WWW-Authenticate": "Bearer"})
 
 
+async def single_query_values(request: Request) -> None:
+    """Refuse a query parameter given twice: every one here takes one value (``?lines=1&lines=x``
+    was read as its last value, not refused)."""
+    seen: set[str] = set()
+    for key, _ in request.query_params.multi_items():
+        if key in seen:
+            raise HTTPException(422, [{"loc": ["query", key], "type": "repeated_parameter",
+                                       "msg": f"{key!r} is given more than once; give it once"}])
+        seen.add(key)
+
+
 MAX_ID = 2**31 - 1  # ids and offsets fit the database's INTEGER on every backend (else a 500, not a 404)
 StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="A study's id")]
 CaseId = Annotated[int, Path(ge=1, le=MAX_ID, description="A case's id")]

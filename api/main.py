@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from fastapi import FastAPI, HTTPException, Request
+from fastapi import Depends, FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DataError
@@ -13,6 +13,7 @@ from core import __version__
 from core.config import get_settings
 from storage.files import StorageError
 
+from .deps import single_query_values
 from .errors import request_validation_handler
 from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
 from .openapi import document
@@ -21,7 +22,7 @@ from .routes import cases, meta, specimens, studies
 
 def create_app() -> FastAPI:
     settings = get_settings()
-    app = FastAPI(title="grainlab", version=__version__,
+    app = FastAPI(title="grainlab", version=__version__, dependencies=[Depends(single_query_values)],
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)

@@ -216,9 +216,12 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
             if rep:
                 try:
                     case = kind.validate({**raw, "seed": seed + rep})
-                except ValidationError as exc:
-                    collect(exc, where)
-                    continue
+                except ValidationError:  # only the seed differs from the valid point: it is out of range
+                    msg = (f"{spec.replicates} replicates count seeds from {seed} to {seed + spec.replicates - 1}, "
+                           f"past the range of seed ({allowed(kind.params_model, 'seed')})")
+                    errors.setdefault((("replicates",), "replicate_seed"), InitErrorDetails(
+                        type=PydanticCustomError("replicate_seed", msg), loc=("replicates",), input=spec.replicates))
+                    break
             # identical cases (repeated zip positions or cases, replicate seeds meeting a swept
             # seed) would run twice and give the dataset a repeated coordinate
             first = identities.setdefault(case.model_dump_json(), len(cases))

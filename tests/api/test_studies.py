@@ -201,3 +201,9 @@ def test_a_wrong_method_gets_405_naming_every_method_of_the_path(client):
     r = client.get("/api/studies/preview")  # not a study id: the path has POST only
     assert r.status_code == 405 and r.headers["allow"] == "POST"
     assert client.delete("/api/studies/1").headers["allow"] == "GET"
+
+
+def test_a_repeated_query_parameter_is_refused_by_name(client):
+    r = client.get("/api/studies?limit=2&limit=x")  # found by make fuzz: the last value was taken
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "limit"]
+    assert client.get("/api/studies?limit=2&offset=0").status_code == 200

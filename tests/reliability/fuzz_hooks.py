@@ -1,10 +1,10 @@
 """Schemathesis hooks for grainlab (loaded through SCHEMATHESIS_HOOKS by tests/reliability/fuzz.py).
 
 A study body can satisfy the published JSON schema and still break a rule JSON Schema cannot state:
-zip lists of equal lengths, the case limit, cases identical once defaults are filled, a kind's
-cross-field rules (an impact layer's particle count). For the two study operations the stock
-``positive_data_acceptance`` is replaced by this check: a schema-valid body is accepted, or refused
-only for one of those rules, by name. Any other 422 means the schema and the validator disagree.
+zip lists of equal lengths, the case limit, cases identical once defaults are filled, replicate
+seeds past the largest seed, a kind's cross-field rules (an impact layer's particle count).
+For the two study operations the stock ``positive_data_acceptance`` is replaced by this check: a
+schema-valid body is accepted, or refused only for one of those rules, by name. Any other 422 means the schema and the validator disagree.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import schemathesis
 
 STUDY_BODIES = {"POST /api/studies", "POST /api/studies/preview"}
-RULES_BEYOND_THE_SCHEMA = {"too_many_cases", "zip_lengths", "sweep_duplicate", "value_error",
+RULES_BEYOND_THE_SCHEMA = {"too_many_cases", "zip_lengths", "sweep_duplicate", "value_error", "replicate_seed",
                            "too_many_errors"}  # the count of errors past the first 50
 
 

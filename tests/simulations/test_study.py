@@ -140,3 +140,10 @@ def test_replicates_count_from_a_validated_seed(seed):
     with pytest.raises(ValidationError) as err:
         expand(spec(replicates=2, sweep={"cases": [{"seed": seed}]}))
     assert {e["loc"] for e in err.value.errors()} == {("sweep", "cases", 0, "seed")}
+
+
+def test_replicate_seeds_past_the_largest_seed_are_refused_at_replicates():
+    """Found by make fuzz: each valid point's later seeds were refused as a bad seed value."""
+    with pytest.raises(ValidationError) as err:
+        expand(spec(replicates=3, sweep={"zip": {"seed": [2**31 - 2, 5]}}))
+    assert [(e["loc"], e["type"]) for e in err.value.errors()] == [(("replicates",), "replicate_seed")]

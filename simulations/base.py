@@ -37,12 +37,14 @@ def _is_numeric(annotation: Any) -> bool:
 
 def strict_number(value: Any, info: ValidationInfo, model: type[BaseModel]) -> Any:
     """Refuse booleans and strings where a parameter is a number (``true`` or ``"0.15"`` is a typo, not 1 or 0.15)."""
-    if not _is_numeric(model.model_fields[info.field_name].annotation):
+    annotation = model.model_fields[info.field_name].annotation
+    if not _is_numeric(annotation):
         return value
     for item in value if isinstance(value, list) else [value]:
         if isinstance(item, (bool, str)):
-            raise PydanticCustomError("number_type", "a number is required, not {given}",
-                                      {"given": f"{type(item).__name__} {item!r}"[:60]})
+            raise PydanticCustomError("number_type", "{wanted} is required, not {given}",
+                                      {"wanted": "an integer" if annotation is int else "a number",
+                                       "given": f"{type(item).__name__} {item!r}"[:60]})
     return value
 
 

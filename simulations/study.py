@@ -269,7 +269,7 @@ def field_errors(exc: Any, kind: str | None = None) -> list[dict[str, Any]]:
         if entry.get("allowed"):
             entry["msg"] = f"{entry['msg']} (allowed: {entry['allowed']})"
         out.append(entry)
-    if len(errors) > MAX_ERRORS:  # a body of 90,000 unknown keys gets 50 errors and a count, not 90,000
+    if len(errors) > MAX_ERRORS:  # a body of thousands of unknown keys gets the first errors and a count
         out.append({"loc": [], "type": "too_many_errors",
                     "msg": f"{len(errors) - MAX_ERRORS} more errors not listed (the first {MAX_ERRORS} are)"})
     return out

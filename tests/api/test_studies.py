@@ -149,7 +149,7 @@ PLAIN = {"name": "x", "kind": "triaxial", "base": {"n_particles": 300}}
     ({**PLAIN, "sweep": {"grid": {"beta_r": [0.1, 0.1]}}}, ["sweep", "grid", "beta_r", 1], "repeats"),
     ({**PLAIN, "sweep": {"zip": {"beta_r": [0.1, 0.1]}}}, ["sweep", "zip"], "identical to case 0"),
     ({**PLAIN, "sweep": {"cases": [{"seed": 2}, {"seed": 2.0}]}}, ["sweep", "cases", 1], "identical"),
-    ({**PLAIN, "replicates": "3"}, ["replicates"], "a number is required"),
+    ({**PLAIN, "replicates": "3"}, ["replicates"], "an integer is required"),
     ({**PLAIN, "rerun": "yes"}, ["rerun"], "valid boolean"),  # found by make fuzz
     ({**PLAIN, "rerun": 1}, ["rerun"], "valid boolean"),
 ])

@@ -57,7 +57,8 @@ def test_schemathesis_every_check_fuzzing_and_stateful_links(api):
     assert " 500 " not in log and "Traceback" not in log, log[-4000:]
     total = bodies.requests + every.requests
     record("bad input", "Schemathesis: every check, fuzzing + stateful links over /openapi.json",
-           requests=total, server_errors=0, schema_mismatches=0, seconds=round(time.monotonic() - t0, 1))
+           requests=total, study_bodies=bodies.requests, every_operation=every.requests, server_errors=0,
+           schema_mismatches=0, seconds=round(time.monotonic() - t0, 1))
     assert bodies.requests >= 100 and every.requests >= 200, (bodies.requests, every.requests)
 
 

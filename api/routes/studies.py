@@ -61,6 +61,11 @@ async def submit_study(request: Request, session: SessionDep, settings: Settings
         spec, cases = await _read_spec(request, settings.max_body_bytes, settings.max_cases_per_study)
     except BadSpec as exc:
         return unprocessable(exc.errors)
+    # storing up to the case limit, queueing and serializing block: in a thread, as the parsing
+    return await run_in_threadpool(_store_and_queue, session, spec, cases)
+
+
+def _store_and_queue(session, spec, cases) -> StudyCreated:
     study = store_study(session=session, spec=spec, cases=cases)
     session.commit()  # the database is the record: queue only what is committed
     dispatch.dispatch_or_defer({c.id for c in study.cases})

@@ -194,27 +194,41 @@ def _base36(n: int) -> str:
             return out
 
 
-def test_a_large_preview_is_parsed_off_the_event_loop_and_its_errors_capped(api):
-    """90,000 unknown keys: 50 errors and a count come back, and a GET meanwhile is not kept waiting."""
+def _meanwhile(api: Stack, path: str, body: str, content_type: str) -> tuple[httpx.Response, bool]:
+    """POST ``body`` and, while it is handled, GET the study list: (the POST's answer, whether the
+    GET was answered before it)."""
     import threading
 
-    body = "name: big\nkind: triaxial\nbase:\n" + "".join(f" x{_base36(i)}: 1\n" for i in range(90_000))  # 0.9 MB
-    done: dict[str, float] = {}
+    done: dict = {}
 
-    def preview():
+    def post():
         with api.client() as c:
-            r = c.post("/api/studies/preview", content=body, headers={"Content-Type": "application/yaml"}, timeout=60)
-        done["preview"] = time.monotonic()
-        done["status"], done["detail"] = r.status_code, r.json()["detail"]
+            done["response"] = c.post(path, content=body, headers={"Content-Type": content_type}, timeout=60)
+        done["at"] = time.monotonic()
 
-    thread = threading.Thread(target=preview)
+    thread = threading.Thread(target=post)
     thread.start()
-    time.sleep(0.3)  # the body is being parsed
+    time.sleep(0.3)  # the body is being handled
     with api.client() as c:
         assert c.get("/api/studies?limit=1").status_code == 200
     answered = time.monotonic()
     thread.join(60)
-    assert done["status"] == 422 and len(done["detail"]) == 51, done.get("status")
-    assert done["detail"][-1]["msg"].startswith("89950 more errors")
-    assert answered < done["preview"], "the GET waited for the preview: it is parsed on the event loop"
+    return done["response"], answered < done["at"]
+
+
+def test_a_large_preview_is_parsed_off_the_event_loop_and_its_errors_capped(api):
+    """90,000 unknown keys: 50 errors and a count come back, and a GET meanwhile is not kept waiting."""
+    body = "name: big\nkind: triaxial\nbase:\n" + "".join(f" x{_base36(i)}: 1\n" for i in range(90_000))  # 0.9 MB
+    r, get_first = _meanwhile(api, "/api/studies/preview", body, "application/yaml")
+    detail = r.json()["detail"]
+    assert r.status_code == 422 and len(detail) == 51, r.status_code
+    assert detail[-1]["msg"].startswith("89950 more errors")
+    assert get_first, "the GET waited for the preview: it is parsed on the event loop"
     record("bad input", "90,000 unknown keys in a preview", requests=2, refused=1, stored=0)
+
+
+def test_a_large_submission_is_stored_off_the_event_loop(api):
+    body = json.dumps({**SPEC, "name": "many", "sweep": {"grid": {"seed": list(range(1000))}}})
+    r, get_first = _meanwhile(api, "/api/studies", body, "application/json")
+    assert r.status_code == 201 and r.json()["total"] == 1000, r.text[:300]
+    assert get_first, "the GET waited for the submission: it is stored on the event loop"

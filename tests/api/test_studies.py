@@ -55,7 +55,7 @@ def test_writes_need_the_token(client, auth):
     ({**SPEC, "base": {"beta_rr": 0.1}}, None, ["base", "beta_rr"], "Extra inputs"),
     ({**SPEC, "kind": "shear-box"}, None, ["kind"], "allowed: impact, triaxial"),
     ({**SPEC, "sweep": {"grid": {"seed": list(range(2000))}}}, None, ["sweep"], "at most 1000"),
-    ({**SPEC, "sweep": {"zip": {"beta_r": [0, 1], "seed": [1]}}}, None, ["sweep"], "equal lengths"),
+    ({**SPEC, "sweep": {"zip": {"beta_r": [0, 1], "seed": [1]}}}, None, ["sweep", "zip"], "equal lengths"),
     ({"kind": "triaxial"}, None, ["name"], "required"),
     ('{"name": "x", "kind": "triaxial", "base": {"beta_r": NaN}}', "application/json", [], "NaN"),
     ("name: [unclosed\n", "application/yaml", [], "not valid YAML"),
@@ -133,3 +133,77 @@ def test_security_headers_on_pages(client):
     assert r.status_code == 200
     assert r.headers["x-content-type-options"] == "nosniff"
     assert "frame-ancestors 'none'" in r.headers["content-security-policy"]
+
+
+ISSUE_37 = {"name": "x", "kind": "triaxial", "base": {}, "sweep": {"zip": {}}}
+PLAIN = {"name": "x", "kind": "triaxial", "base": {"n_particles": 300}}
+
+
+@pytest.mark.parametrize("path", ["/api/studies", "/api/studies/preview"])
+@pytest.mark.parametrize("body, where, words", [
+    (ISSUE_37, ["sweep", "zip"], "an empty zip sweeps nothing"),
+    ({**PLAIN, "sweep": {"grid": {}}}, ["sweep", "grid"], "an empty grid"),
+    ({**PLAIN, "sweep": {"cases": []}}, ["sweep", "cases"], "an empty cases"),
+    ({**PLAIN, "base": {"beta_r": True}}, ["base", "beta_r"], "a number is required"),
+    ({**PLAIN, "base": {"beta_r": "0.15"}}, ["base", "beta_r"], "0.0 ≤ beta_r ≤ 10.0"),
+    ({**PLAIN, "sweep": {"grid": {"beta_r": [0.1, 0.1]}}}, ["sweep", "grid", "beta_r", 1], "repeats"),
+    ({**PLAIN, "sweep": {"zip": {"beta_r": [0.1, 0.1]}}}, ["sweep", "zip"], "identical to case 0"),
+    ({**PLAIN, "sweep": {"cases": [{"seed": 2}, {"seed": 2.0}]}}, ["sweep", "cases", 1], "identical"),
+    ({**PLAIN, "replicates": "3"}, ["replicates"], "an integer is required"),
+    ({**PLAIN, "rerun": "yes"}, ["rerun"], "valid boolean"),  # found by make fuzz
+    ({**PLAIN, "rerun": 1}, ["rerun"], "valid boolean"),
+])
+def test_empty_sweeps_strict_numbers_and_duplicates_are_422(client, auth, path, body, where, words):
+    r = client.post(path, json=body, headers=auth)
+    assert r.status_code == 422, r.text
+    detail = r.json()["detail"]
+    assert any(d["loc"] == where for d in detail), detail
+    assert words in json.dumps(detail, ensure_ascii=False), detail
+
+
+def test_yaml_numbers_are_numbers(client, auth):
+    text = "name: y\nkind: triaxial\nbase: {n_particles: 300, inertial_number: 1e-4, beta_r: 2E-1}\n"
+    r = client.post("/api/studies/preview", content=text, headers={"Content-Type": "application/yaml"})
+    assert r.status_code == 200, r.text
+    r = client.post("/api/studies", content=text, headers={**auth, "Content-Type": "application/yaml"})
+    assert r.status_code == 201, r.text
+    params = r.json()["cases"][0]["params"]
+    assert (params["inertial_number"], params["beta_r"]) == (1e-4, 0.2)
+
+
+def test_preview_lists_the_first_errors_and_counts_the_rest(client):
+    text = "name: many\nkind: triaxial\nbase:\n" + "".join(f"  k{i}: 1\n" for i in range(2000))
+    r = client.post("/api/studies/preview", content=text, headers={"Content-Type": "application/yaml"})
+    assert r.status_code == 422
+    detail = r.json()["detail"]
+    assert len(detail) == 51 and detail[0]["loc"][0] == "base"
+    assert detail[-1]["type"] == "too_many_errors" and "1950 more errors" in detail[-1]["msg"]
+
+
+def test_preview_is_rate_limited_like_a_submission(monkeypatch, settings_env, auth):
+    """Previews need no token: a made-up token per request does not escape the per-address limit."""
+    from api.main import create_app
+    from core.config import get_settings
+
+    monkeypatch.setenv("GRAINLAB_RATE_LIMIT_PER_MIN", "3")
+    get_settings.cache_clear()
+    with TestClient(create_app()) as c:
+        codes = [c.post("/api/studies/preview", json=SPEC, headers={"Authorization": f"Bearer made-up-{i}"})
+                 for i in range(4)]
+        assert [r.status_code for r in codes] == [200, 200, 200, 429], codes[-1].text
+        assert int(codes[-1].headers["Retry-After"]) >= 1 and "client address" in codes[-1].json()["detail"]
+        assert c.post("/api/studies/preview", json=SPEC, headers=auth).status_code == 200  # its own bucket
+
+
+def test_a_wrong_method_gets_405_naming_every_method_of_the_path(client):
+    r = client.options("/api/studies")
+    assert r.status_code == 405 and r.headers["allow"] == "GET, POST"
+    r = client.get("/api/studies/preview")  # not a study id: the path has POST only
+    assert r.status_code == 405 and r.headers["allow"] == "POST"
+    assert client.delete("/api/studies/1").headers["allow"] == "GET"
+
+
+def test_a_repeated_query_parameter_is_refused_by_name(client):
+    r = client.get("/api/studies?limit=2&limit=x")  # found by make fuzz: the last value was taken
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "limit"]
+    assert client.get("/api/studies?limit=2&offset=0").status_code == 200

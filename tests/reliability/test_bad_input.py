@@ -1,26 +1,21 @@
-"""Bad input against the live API: Schemathesis over /openapi.json (no 5xx, every response as documented),
+"""Bad input against the live API: Schemathesis over /openapi.json (every check, stateful links; fuzz.py),
 then the classes of bad study files a user or a script sends, each refused with a 4xx naming the problem.
 (tests/api/test_studies.py covers the basic cases in-process; these go further, over real HTTP.)"""
 
 from __future__ import annotations
 
 import json
-import re
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import httpx
 import pytest
 
 from tests.stack import TOKEN, Stack
 
+from . import fuzz
 from .common import raw_http, record, wait_for
 
-CHECKS = ("not_a_server_error,status_code_conformance,content_type_conformance,response_headers_conformance,"
-          "response_schema_conformance,negative_data_rejection")
-ST = str(Path(sys.executable).parent / "st")
+STUDY_BODIES = ("--include-name", "POST /api/studies", "--include-name", "POST /api/studies/preview")
 
 
 @pytest.fixture(scope="module")
@@ -44,40 +39,27 @@ def _answers(stack: Stack) -> bool:
         return False
 
 
-def _schemathesis(api: Stack, *args: str, timeout: float = 150) -> tuple[int, str]:
-    argv = [ST, "run", f"{api.url}/openapi.json", "--checks", CHECKS, "-H", f"Authorization: Bearer {TOKEN}",
-            "--seed", "20261212", "--workers", "2", "--request-timeout", "20", "--no-color", *args]
-    out = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, cwd=api.data_dir)
-    return out.returncode, out.stdout + out.stderr
-
-
-def _generated(output: str) -> int:
-    found = re.search(r"(\d+) generated", output)
-    return int(found.group(1)) if found else 0
-
-
-def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(api):
+def test_schemathesis_every_check_fuzzing_and_stateful_links(api):
+    """Every stock check (fuzz_hooks.py for the study bodies), a fixed seed, bounded examples: the
+    study bodies fuzzed harder (the typed schema brings them to sweep expansion), then every
+    operation with the stateful links (a created study, read, cancelled, its cases retried)."""
     t0 = time.monotonic()
     # This stack has no worker on its queue, so its health answers 503 (documented) by design:
     health = httpx.get(f"{api.url}/api/health", timeout=10)
     assert health.status_code == 503 and health.json()["workers"] == [], health.text
-    # Fuzzing every other operation (positive and negative data).
-    rc, out = _schemathesis(api, "--phases", "examples,fuzzing", "--max-examples", "150",
-                            "--exclude-path", "/api/health")
-    fuzzed = _generated(out)
-    assert rc == 0, out[-6000:]
-    # The coverage phase (boundary values of every parameter), except the StudySpec bodies: Schemathesis
-    # 4.32's coverage walker crashes inside itself on that schema; fuzzing above covers them.
-    rc, out2 = _schemathesis(api, "--phases", "coverage", "--exclude-path-regex",
-                             r"^/api/(studies(/preview)?|health)$")
-    covered = _generated(out2)
-    assert rc == 0, out2[-6000:]
+    bodies = fuzz.run(api.url, TOKEN, examples=100, seed=20261212, phases="examples,fuzzing", cwd=api.data_dir,
+                      timeout=150, extra=STUDY_BODIES)
+    assert bodies.returncode == 0, bodies.output[-6000:]
+    every = fuzz.run(api.url, TOKEN, examples=10, seed=20261212, cwd=api.data_dir, timeout=150)
+    assert every.returncode == 0, every.output[-6000:]
+    assert "Stateful" in every.output and every.failures == [], every.output[-3000:]
     log = (api.data_dir / "api.log").read_text()
     assert " 500 " not in log and "Traceback" not in log, log[-4000:]
-    total = fuzzed + covered
-    record("bad input", "Schemathesis: generated requests over /openapi.json (fuzzing + coverage)",
-           requests=total, server_errors=0, schema_mismatches=0, seconds=round(time.monotonic() - t0, 1))
-    assert total >= 2000, (fuzzed, covered)
+    total = bodies.requests + every.requests
+    record("bad input", "Schemathesis: every check, fuzzing + stateful links over /openapi.json",
+           requests=total, study_bodies=bodies.requests, every_operation=every.requests, server_errors=0,
+           schema_mismatches=0, seconds=round(time.monotonic() - t0, 1))
+    assert bodies.requests >= 100 and every.requests >= 200, (bodies.requests, every.requests)
 
 
 SPEC = {"name": "bad-input", "kind": "triaxial", "base": {"n_particles": 300}}
@@ -200,3 +182,53 @@ def test_oversized_bodies_are_refused_before_they_are_read(api):
                               b"Content-Length: 12abc\r\n\r\n{}")
     assert 400 <= status < 500, status
     record("bad input", "oversized bodies", requests=3, refused=3, stored=0)
+
+
+def _base36(n: int) -> str:
+    digits = "0123456789abcdefghijklmnopqrstuvwxyz"
+    out = ""
+    while True:
+        n, r = divmod(n, 36)
+        out = digits[r] + out
+        if not n:
+            return out
+
+
+def _meanwhile(api: Stack, path: str, body: str, content_type: str) -> tuple[httpx.Response, bool]:
+    """POST ``body`` and, while it is handled, GET the study list: (the POST's answer, whether the
+    GET was answered before it)."""
+    import threading
+
+    done: dict = {}
+
+    def post():
+        with api.client() as c:
+            done["response"] = c.post(path, content=body, headers={"Content-Type": content_type}, timeout=60)
+        done["at"] = time.monotonic()
+
+    thread = threading.Thread(target=post)
+    thread.start()
+    time.sleep(0.3)  # the body is being handled
+    with api.client() as c:
+        assert c.get("/api/studies?limit=1").status_code == 200
+    answered = time.monotonic()
+    thread.join(60)
+    return done["response"], answered < done["at"]
+
+
+def test_a_large_preview_is_parsed_off_the_event_loop_and_its_errors_capped(api):
+    """90,000 unknown keys: 50 errors and a count come back, and a GET meanwhile is not kept waiting."""
+    body = "name: big\nkind: triaxial\nbase:\n" + "".join(f" x{_base36(i)}: 1\n" for i in range(90_000))  # 0.9 MB
+    r, get_first = _meanwhile(api, "/api/studies/preview", body, "application/yaml")
+    detail = r.json()["detail"]
+    assert r.status_code == 422 and len(detail) == 51, r.status_code
+    assert detail[-1]["msg"].startswith("89950 more errors")
+    assert get_first, "the GET waited for the preview: it is parsed on the event loop"
+    record("bad input", "90,000 unknown keys in a preview", requests=2, refused=1, stored=0)
+
+
+def test_a_large_submission_is_stored_off_the_event_loop(api):
+    body = json.dumps({**SPEC, "name": "many", "sweep": {"grid": {"seed": list(range(1000))}}})
+    r, get_first = _meanwhile(api, "/api/studies", body, "application/json")
+    assert r.status_code == 201 and r.json()["total"] == 1000, r.text[:300]
+    assert get_first, "the GET waited for the submission: it is stored on the event loop"

@@ -70,3 +70,34 @@ def plot_traces(driver, div_id: str) -> list[dict] | None:
         "const d = document.getElementById(arguments[0]);"
         "return d && d.data ? d.data.map(t => ({name: t.name, n: (t.x || []).length, color: t.line && t.line.color,"
         " overlay: !!(t.meta && t.meta.overlay)})) : null;", div_id)
+
+
+def plot_fit(driver, div_id: str) -> dict | None:
+    """How a drawn plot sits in its box: Plotly's layout width against the box's inner width, the x
+    range visible inside the box against the traces' data range, and the x-axis title's extent."""
+    return driver.execute_script("""
+        const gd = document.getElementById(arguments[0]);
+        const area = gd && gd.querySelector('.nsewdrag'), title = gd && gd.querySelector('.g-xtitle');
+        if (!gd || !gd._fullLayout || !area || !title) return null;
+        const box = gd.getBoundingClientRect(), plot = area.getBoundingClientRect(), t = title.getBoundingClientRect();
+        const inner = [box.left + gd.clientLeft, box.left + gd.clientLeft + gd.clientWidth];
+        const [r0, r1] = gd._fullLayout.xaxis.range, at = (px) => r0 + (px - plot.left) / plot.width * (r1 - r0);
+        const xs = gd.data.flatMap((tr) => tr.x || []).filter((v) => v !== null && Number.isFinite(v));
+        return {layout_width: gd._fullLayout.width, box_width: gd.clientWidth, top: box.top,
+                visible: [at(Math.max(plot.left, inner[0])), at(Math.min(plot.right, inner[1]))],
+                data: [Math.min(...xs), Math.max(...xs)], title: [t.left, t.right], inner};
+    """, div_id)
+
+
+def plot_misfits(driver, div_ids: list[str]) -> dict[str, dict]:
+    """The plots among div_ids that do not fit their box (wider or narrower than it, an x range
+    cut short of the data, an x-axis title cut off), with their plot_fit."""
+    bad = {}
+    for div_id in div_ids:
+        f = plot_fit(driver, div_id)
+        span = f and (f["data"][1] - f["data"][0]) or 1.0
+        if (f is None or abs(f["layout_width"] - f["box_width"]) > 1
+                or f["visible"][0] > f["data"][0] + 1e-3 * span or f["visible"][1] < f["data"][1] - 1e-3 * span
+                or f["title"][0] < f["inner"][0] - 1 or f["title"][1] > f["inner"][1] + 1):
+            bad[div_id] = f
+    return bad

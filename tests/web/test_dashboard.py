@@ -26,7 +26,8 @@ from selenium.webdriver.support.ui import Select  # noqa: E402
 
 from bench import synthetic  # noqa: E402
 from simulations import TRIAXIAL  # noqa: E402
-from tests.browser import available, chromium, js_errors, open_page, plot_traces, ready_ms, wait  # noqa: E402
+from tests.browser import (available, chromium, js_errors, open_page, plot_misfits, plot_traces,  # noqa: E402
+                           ready_ms, wait)
 
 SHOTS = ROOT / "var" / "screenshots"
 
@@ -365,3 +366,41 @@ def test_pages_draw_a_study_of_100_cases(browser, stack):
     assert len(browser.find_elements(By.CSS_SELECTOR, "#cases tbody tr")) == 100
     shot(browser, "study-100-cases")
     assert not js_errors(browser)
+
+
+def plots_fit(driver, what: str) -> list[str]:
+    """Waits until every plot of the page fits its box (Plotly redraws a resized plot a moment
+    later); the plots' ids, in page order."""
+    ids = driver.execute_script("return [...document.querySelectorAll('.plot')].map((p) => p.id)")
+    assert ids, f"{what}: no plot"
+    wait(driver, lambda d: not plot_misfits(d, ids), 5, lambda: f"{what}: plots cut by their box: {plot_misfits(driver, ids)}")
+    return ids
+
+
+@pytest.fixture(scope="module")
+def two_cases(stack) -> tuple[int, list[int]]:
+    """A finished study of two cases with synthetic curves (no YADE run): (study id, case ids)."""
+    return synthetic.seed_into(stack.env, "web-plot-boxes", {"beta_r": [0.0, 0.2]}, {"seed": 4242})
+
+
+@pytest.mark.parametrize("width", [1440, 1200])
+def test_plots_fill_their_boxes(browser, stack, two_cases, width):
+    """Every plot of a study page and of a case page is as wide as its box in the grid and shows
+    the whole x range of its data, the first one too (it was drawn while alone in the grid), at
+    two window widths; and it follows its box when the page's layout changes without a resize
+    of the window."""
+    study_id, ids = two_cases
+    size = browser.get_window_size()
+    browser.set_window_size(width, 900)
+    try:
+        for url in (f"/studies/{study_id}", f"/cases/{ids[0]}"):
+            open_page(browser, f"{stack.url}{url}")
+            plots = plots_fit(browser, f"{url} at {width} px")
+            tops = [browser.execute_script("return document.getElementById(arguments[0]).getBoundingClientRect().top", p)
+                    for p in plots[:2]]
+            assert tops[0] == tops[1], f"{url} at {width} px: the first two plots are not side by side"
+            browser.execute_script("document.querySelector('main').style.maxWidth = '900px'")
+            plots_fit(browser, f"{url} narrowed to 900 px without a window resize")
+        assert not js_errors(browser)
+    finally:
+        browser.set_window_size(size["width"], size["height"])

@@ -20,19 +20,17 @@ async function plots(kind, summary) {
   const box = document.getElementById("case-plots");
   box.replaceChildren();
   const coord = kind.coordinate, x = data.variables[coord], sx = scaled(x.units || declared(kind, coord).units);
-  const order = [...kind.plots, ...Object.keys(data.variables).filter((n) => !kind.plots.includes(n))];
-  for (const name of order) {
-    const v = data.variables[name];
-    if (!v || name === coord) continue;
-    const sy = scaled(v.units || declared(kind, name).units);
-    const div = grainlab.el("div", { class: "plot", id: `plot-${name}`, role: "img", "aria-label": `${name} against ${coord}` });
-    box.append(div);
-    Plotly.newPlot(div, [{ x: x.values.map((a) => (a === null ? null : a * sx.f)), y: v.values.map((a) => (a === null ? null : a * sy.f)),
+  const order = [...kind.plots, ...Object.keys(data.variables).filter((n) => !kind.plots.includes(n))]
+    .filter((name) => data.variables[name] && name !== coord);
+  const divs = grainlab.plotBoxes(box, order, coord);
+  order.forEach((name, i) => {
+    const v = data.variables[name], sy = scaled(v.units || declared(kind, name).units);
+    grainlab.plot(divs[i], [{ x: x.values.map((a) => (a === null ? null : a * sx.f)), y: v.values.map((a) => (a === null ? null : a * sy.f)),
       mode: "lines", type: "scatter", name, line: { color: "#1f77b4" } }], grainlab.layout({
       title: { text: v.long_name, font: { size: 14 } }, showlegend: false,
       xaxis: { title: { text: labelled(coord.replaceAll("_", " "), sx) } }, yaxis: { title: { text: labelled(name.replaceAll("_", " "), sy) } },
-    }), grainlab.plotConfig);
-  }
+    }));
+  });
   // provenance: what the file says about how it was made (the summary scalars are shown above)
   const skip = (k) => k.startsWith("param_") || k === "case_params" || k in kind.summary || k in summary;
   rows("#case-provenance tbody", Object.entries(data.attrs).filter(([k]) => !skip(k)).map(([k, v]) => [k, grainlab.fmt(v)]));

@@ -130,7 +130,28 @@ const grainlab = {
     if (!document.body.dataset.readyMs) document.body.dataset.readyMs = String(Math.round(performance.now()));
     document.body.dataset.ready = "1";
   },
-  plotConfig: { responsive: true, displaylogo: false, toImageButtonOptions: { format: "png", scale: 2 } },
+  plotConfig: { displaylogo: false, toImageButtonOptions: { format: "png", scale: 2 } },
+  // The boxes of the plots of names against coord, all in the grid before any is drawn (a plot takes
+  // the size its box has when drawn, and a lone box in the grid spans the whole row).
+  plotBoxes(box, names, coord) {
+    return names.map((name) => document.getElementById(`plot-${name}`) || box.appendChild(
+      this.el("div", { class: "plot", id: `plot-${name}`, role: "img", "aria-label": `${name} against ${coord}` })));
+  },
+  // Draws a plot and keeps it as wide as its box: Plotly's responsive mode follows the window only,
+  // not a box that the grid reflows (another plot placed beside it, a scrollbar, a narrower page).
+  plot(div, traces, layout) {
+    if (!this.sized) {
+      this.sized = new WeakSet();
+      this.sizer = new ResizeObserver((entries) => {
+        for (const { target, contentRect } of entries) {
+          const drawn = target._fullLayout && target._fullLayout.width;
+          if (drawn && contentRect.width && Math.abs(contentRect.width - drawn) > 0.5) Plotly.Plots.resize(target).catch(() => {});
+        }
+      });
+    }
+    if (!this.sized.has(div)) { this.sized.add(div); this.sizer.observe(div); }
+    return Plotly.react(div, traces, layout, this.plotConfig);
+  },
   layout(extra) {
     if (extra && extra.title) extra.title = Object.assign({ x: 0.01, xanchor: "left" }, extra.title);
     return Object.assign({ margin: { t: 40, r: 10, b: 60, l: 70 }, font: { size: 12 },

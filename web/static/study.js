@@ -81,9 +81,8 @@ function drawPlots() {
   const names = S.study.swept;
   const many = done.length > 12;
   const seenGroup = new Set();
-  kind.plots.forEach((name) => {
-    let div = document.getElementById(`plot-${name}`);
-    if (!div) { div = grainlab.el("div", { class: "plot", id: `plot-${name}`, role: "img", "aria-label": `${name} against ${kind.coordinate}` }); box.append(div); }
+  const divs = grainlab.plotBoxes(box, kind.plots, kind.coordinate);
+  kind.plots.forEach((name, i) => {
     const xm = kind.outputs[kind.coordinate], ym = kind.outputs[name];
     const fx = display(xm.units).factor, fy = display(ym.units).factor;
     const traces = done.map((c) => {
@@ -104,12 +103,12 @@ function drawPlots() {
       traces.push({ x: ox.map((a) => a * fx), y: oy.map((a) => a * fy), mode: "markers", type: "scatter",
         name: S.overlay.label, meta: { overlay: true }, marker: { color: "#000", size: 5, symbol: "circle-open" } });
     }
-    Plotly.react(div, traces, grainlab.layout({
+    grainlab.plot(divs[i], traces, grainlab.layout({
       title: { text: ym.long_name, font: { size: 14 } },
       xaxis: { title: { text: varLabel(kind.coordinate, xm) }, zeroline: false },
       yaxis: { title: { text: varLabel(name, ym) } },
       showlegend: true,
-    }), grainlab.plotConfig);
+    }));
   });
   const any = done.length && S.curves.get(done[0].id).volumetric_strain;
   const note = document.getElementById("overlay-sign");
@@ -221,11 +220,11 @@ function drawSummaryPlot() {
       text: list.map((c) => `case ${c.id}`), hovertemplate: "%{text}: %{x:.4g}, %{y:.4g}<extra></extra>" };
   });
   const u = paramUnit(xName);
-  Plotly.react(div, traces, grainlab.layout({
+  grainlab.plot(div, traces, grainlab.layout({
     title: { text: `${kind.summary[yName].long_name} against ${xName}`, font: { size: 14 } },
     xaxis: { title: { text: `${xName.replaceAll("_", " ")} [${u || "-"}]` }, zeroline: false },
     yaxis: { title: { text: varLabel(yName, kind.summary[yName]) }, zeroline: false }, showlegend: !!groupBy,
-  }), grainlab.plotConfig);
+  }));
 }
 
 function setupControls() {

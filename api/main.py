@@ -19,7 +19,7 @@ from .routes import cases, meta, specimens, studies
 
 def create_app() -> FastAPI:
     settings = get_settings()
-    app = FastAPI(title="grainlab", version=__version__,
+    app = FastAPI(title="grainlab", version=__version__, docs_url=None, redoc_url=None,  # web.docs serves them
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)

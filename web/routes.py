@@ -1,10 +1,10 @@
-"""Dashboard pages and static files (Plotly's JavaScript comes from the installed package)."""
+"""Dashboard pages and static files (the bundles of Plotly and of the API docs come from installed packages)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI, HTTPException, Request
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
@@ -13,22 +13,30 @@ HERE = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=HERE / "templates")
 
 
-def plotly_js() -> Path:
+def vendor_bundles() -> dict[str, Path]:
+    """Third-party bundles the pages load, by the name they are served under /static-vendor/."""
     import plotly
 
-    return Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+    from .docs import bundles
+
+    return {"plotly.min.js": Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js", **bundles()}
 
 
 def mount_dashboard(app: FastAPI) -> None:
     from .api_extra import router as extra
+    from .docs import mount_docs
 
     app.include_router(extra)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
+    mount_docs(app, templates)
+    vendor = vendor_bundles()
 
-    @app.get("/static-vendor/plotly.min.js", include_in_schema=False)
-    def plotly_bundle() -> FileResponse:
-        return FileResponse(plotly_js(), media_type="application/javascript",
-                            headers={"Cache-Control": "public, max-age=86400"})
+    @app.get("/static-vendor/{name}", include_in_schema=False)
+    def vendor_bundle(name: str) -> FileResponse:
+        if name not in vendor:
+            raise HTTPException(404, f"no bundle {name!r}")
+        kind = "text/css" if name.endswith(".css") else "application/javascript"
+        return FileResponse(vendor[name], media_type=kind, headers={"Cache-Control": "public, max-age=86400"})
 
     def page(request: Request, template: str, title: str, nav: str, **context):
         return templates.TemplateResponse(request, template, {"title": title, "nav": nav, **context})

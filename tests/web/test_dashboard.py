@@ -384,23 +384,24 @@ def two_cases(stack) -> tuple[int, list[int]]:
 
 
 @pytest.mark.parametrize("width", [1440, 1200])
-def test_plots_fill_their_boxes(browser, stack, two_cases, width):
+@pytest.mark.parametrize("page", ["study", "case"])
+def test_plots_fill_their_boxes(browser, stack, two_cases, page, width):
     """Every plot of a study page and of a case page is as wide as its box in the grid and shows
     the whole x range of its data, the first one too (it was drawn while alone in the grid), at
     two window widths; and it follows its box when the page's layout changes without a resize
     of the window."""
     study_id, ids = two_cases
+    url = f"/studies/{study_id}" if page == "study" else f"/cases/{ids[0]}"
     size = browser.get_window_size()
     browser.set_window_size(width, 900)
     try:
-        for url in (f"/studies/{study_id}", f"/cases/{ids[0]}"):
-            open_page(browser, f"{stack.url}{url}")
-            plots = plots_fit(browser, f"{url} at {width} px")
-            tops = [browser.execute_script("return document.getElementById(arguments[0]).getBoundingClientRect().top", p)
-                    for p in plots[:2]]
-            assert tops[0] == tops[1], f"{url} at {width} px: the first two plots are not side by side"
-            browser.execute_script("document.querySelector('main').style.maxWidth = '900px'")
-            plots_fit(browser, f"{url} narrowed to 900 px without a window resize")
+        open_page(browser, f"{stack.url}{url}")
+        plots = plots_fit(browser, f"{url} at {width} px")
+        tops = [browser.execute_script("return document.getElementById(arguments[0]).getBoundingClientRect().top", p)
+                for p in plots[:2]]
+        assert tops[0] == tops[1], f"{url} at {width} px: the first two plots are not side by side"
+        browser.execute_script("document.querySelector('main').style.maxWidth = '900px'")
+        plots_fit(browser, f"{url} narrowed to 900 px without a window resize")
         assert not js_errors(browser)
     finally:
         browser.set_window_size(size["width"], size["height"])

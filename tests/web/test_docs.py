@@ -32,6 +32,16 @@ def test_docs_draw_every_operation_under_the_strict_csp(stack):
              lambda: f"/docs drew {len(driver.execute_script(DRAWN))} of {len(operations)} operations; "
                      f"console: {driver.get_log('browser')}")
         assert sorted(tuple(op) for op in driver.execute_script(DRAWN)) == operations
+        # "Try it out" calls the API from the page
+        kinds = schema["paths"]["/api/kinds"]["get"]
+        op = driver.find_element(By.ID, f"operations-{kinds['tags'][0]}-{kinds['operationId']}")
+        op.find_element(By.CSS_SELECTOR, ".opblock-summary-control").click()
+        wait(driver, lambda d: op.find_elements(By.CSS_SELECTOR, ".try-out__btn"), 10, "no Try it out button")
+        op.find_element(By.CSS_SELECTOR, ".try-out__btn").click()
+        op.find_element(By.CSS_SELECTOR, ".execute").click()
+        status = ".live-responses-table tbody .response-col_status"
+        wait(driver, lambda d: op.find_elements(By.CSS_SELECTOR, status), 10, "Execute showed no answer")
+        assert op.find_element(By.CSS_SELECTOR, status).text == "200"
         (ROOT / "var" / "screenshots").mkdir(parents=True, exist_ok=True)
         driver.save_screenshot(str(ROOT / "var" / "screenshots" / "docs.png"))
         assert not js_errors(driver)

@@ -52,7 +52,7 @@ def shot(driver, name: str, full: bool = True) -> Path:
     if full:
         height = driver.execute_script("return Math.max(document.body.scrollHeight, 900)")
         driver.set_window_size(1440, min(int(height) + 40, 4000))
-        time.sleep(0.4)  # Plotly's responsive plots redraw on resize
+        time.sleep(0.4)  # the plots follow their boxes a moment after the resize
     driver.save_screenshot(str(path))
     driver.set_window_size(size["width"], size["height"])
     return path

@@ -388,8 +388,8 @@ def two_cases(stack) -> tuple[int, list[int]]:
 def test_plots_fill_their_boxes(browser, stack, two_cases, page, width):
     """Every plot of a study page and of a case page is as wide as its box in the grid and shows
     the whole x range of its data, the first one too (it was drawn while alone in the grid), at
-    two window widths; and it follows its box when the page's layout changes without a resize
-    of the window."""
+    two window widths; and it follows its box when the window shrinks and when the page's layout
+    changes without a resize of the window."""
     study_id, ids = two_cases
     url = f"/studies/{study_id}" if page == "study" else f"/cases/{ids[0]}"
     size = browser.get_window_size()
@@ -400,6 +400,8 @@ def test_plots_fill_their_boxes(browser, stack, two_cases, page, width):
         tops = [browser.execute_script("return document.getElementById(arguments[0]).getBoundingClientRect().top", p)
                 for p in plots[:2]]
         assert tops[0] == tops[1], f"{url} at {width} px: the first two plots are not side by side"
+        browser.set_window_size(width - 250, 900)
+        plots_fit(browser, f"{url} after the window shrank from {width} px")
         browser.execute_script("document.querySelector('main').style.maxWidth = '900px'")
         plots_fit(browser, f"{url} narrowed to 900 px without a window resize")
         assert not js_errors(browser)

@@ -12,12 +12,16 @@ services:
   api:
     build: .
     image: grainlab:latest
-    command: ["uvicorn", "api.main:app", "--host", "0.0.0.0", "--port", "8000"]
+    # X-Forwarded-* are believed from GRAINLAB_TRUSTED_PROXIES only, not by uvicorn
+    command: ["uvicorn", "api.main:app", "--host", "0.0.0.0", "--port", "8000", "--no-proxy-headers"]
     environment: &grainlab-env
       GRAINLAB_REDIS_URL: redis://redis:6379/0
       GRAINLAB_DATA_DIR: /data
       GRAINLAB_DATABASE_URL: ${GRAINLAB_DATABASE_URL:-}
       GRAINLAB_API_TOKEN: ${GRAINLAB_API_TOKEN:-dev-token}
+      # the service name answers too (containers of this network call http://api:8000)
+      GRAINLAB_ALLOWED_HOSTS: api,${GRAINLAB_ALLOWED_HOSTS:-}
+      GRAINLAB_TRUSTED_PROXIES: ${GRAINLAB_TRUSTED_PROXIES:-}
       GRAINLAB_YADE_THREADS: ${GRAINLAB_YADE_THREADS:-1}
       GRAINLAB_PREPARE_THREADS: ${GRAINLAB_PREPARE_THREADS:-}
       GRAINLAB_YADE_ALLOCATOR: ${GRAINLAB_YADE_ALLOCATOR:-jemalloc}

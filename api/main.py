@@ -13,6 +13,7 @@ from simulations.study import StudySpec
 from storage.files import StorageError
 
 from .errors import request_validation_handler
+from .hosts import ForwardedHeaders, TrustedHosts
 from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
 from .routes import cases, meta, specimens, studies
 
@@ -24,6 +25,8 @@ def create_app() -> FastAPI:
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(SameOriginWrites, allowed=tuple(settings.allowed_origins.split(",")))
+    app.add_middleware(TrustedHosts, allowed=settings.allowed_hosts)
+    app.add_middleware(ForwardedHeaders, trusted=settings.trusted_proxies)
     app.add_middleware(SecurityHeaders)
     app.add_exception_handler(RequestValidationError, request_validation_handler)
     app.add_exception_handler(OverflowError, _out_of_range)

@@ -132,5 +132,6 @@ class SameOriginWrites:
             return True
         if origin == "null":
             return False
-        hosts = {h.strip().lower() for h in (headers.get("host", ""), headers.get("x-forwarded-host", "")) if h}
-        return bool(hosts) and urlsplit(origin).netloc in hosts
+        # Host only: a forwarded one has replaced it when a trusted proxy sent it (api/hosts.py)
+        host = headers.get("host", "").strip().lower()
+        return bool(host) and urlsplit(origin).netloc == host

@@ -43,6 +43,16 @@ class Settings(BaseSettings):
                                                                  "(bursts of as many); 0 turns the limit off.")
     allowed_origins: str = Field("", description="Comma-separated extra origins allowed to send writes "
                                                  "(the API's own origin always is).")
+    allowed_hosts: str = Field("", description=(
+        "Comma-separated host names the API answers to (the Host header; '*.example.org' for a domain) "
+        "besides the loopback names and the address a request arrived at; '*' answers to any, for a proxy "
+        "that checks Host itself. Other names get 400, so a DNS-rebound page cannot reach the API."))
+    trusted_proxies: str = Field("", description=(
+        "Comma-separated addresses or networks (CIDR) of reverse proxies whose X-Forwarded-For, "
+        "X-Forwarded-Host and X-Forwarded-Proto are believed; from anyone else they are ignored."))
+    auth_failures_per_min: float = Field(10.0, ge=0, description=(
+        "Failed authentications a minute per client address (bursts of as many); past them every "
+        "authenticated request from that address gets 429 until the bucket refills. 0 turns it off."))
     heartbeat_s: float = Field(5.0, gt=0)
     stale_after_s: float = Field(60.0, gt=0, description="An attempt without heartbeat this long is requeued.")
     max_infra_retries: int = Field(3, ge=0)
@@ -52,6 +62,18 @@ class Settings(BaseSettings):
     def _empty_is_unset(cls, value: object) -> object:
         # docker-compose passes GRAINLAB_PREPARE_THREADS through as "" when it is not set
         return None if value == "" else value
+
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _proxies_are_addresses(cls, value: str) -> str:
+        import ipaddress
+
+        for item in filter(None, (i.strip() for i in value.split(","))):
+            try:
+                ipaddress.ip_network(item, strict=False)
+            except ValueError:
+                raise ValueError(f"{item!r} is not an IP address or network (CIDR)") from None
+        return value
 
     @property
     def sqlalchemy_url(self) -> str:

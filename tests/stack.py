@@ -92,7 +92,7 @@ class Stack:
         GRAINLAB_API_WORKERS)."""
         more = ["--workers", str(workers)] if workers > 1 else []
         return self._spawn("api", [sys.executable, "-m", "uvicorn", "api.main:app", "--host", "127.0.0.1",
-                                   "--port", str(self.port), *more])
+                                   "--port", str(self.port), "--no-proxy-headers", *more])
 
     def stop(self, name: str, sig: int = signal.SIGTERM) -> None:
         proc = self.procs.pop(name, None)

@@ -52,3 +52,23 @@ def test_compose_environment_is_one_the_service_accepts(monkeypatch):
 def test_dockerfile_uses_debian_12_and_yade_package():
     text = (ROOT / "Dockerfile").read_text()
     assert "FROM debian:12" in text and " yade " in text and " libjemalloc2 " in text
+
+
+def test_compose_api_answers_its_healthcheck_and_service_name(monkeypatch):
+    """The Host check lets through the healthcheck's address and `api` (the name other containers use)."""
+    from urllib.parse import urlsplit
+
+    from api.hosts import TrustedHosts, hostname
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GRAINLAB_")}
+    api = compose_config(env)["services"]["api"]
+    for name in [k for k in os.environ if k.startswith("GRAINLAB_")]:
+        monkeypatch.delenv(name)
+    for name, value in api["environment"].items():
+        monkeypatch.setenv(name, "" if value is None else str(value))
+    hosts = TrustedHosts(None, allowed=Settings().allowed_hosts)
+    probe = next(word for word in api["healthcheck"]["test"] if word.startswith("http"))
+    for host in (urlsplit(probe).netloc, "api:8000", "localhost:8000"):
+        assert hosts._allowed(hostname(host), {"server": ("172.18.0.3", 8000)}), host
+    assert not hosts._allowed("evil.example", {"server": ("172.18.0.3", 8000)})
+    assert "--no-proxy-headers" in api["command"]  # forwarded headers are the app's to believe

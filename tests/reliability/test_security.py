@@ -337,3 +337,51 @@ def test_yade_childrens_servers_are_out_of_reach(live):
         assert not _listening_ports(pid), f"child {pid} listens on {_listening_ports(pid)} in the host namespace"
     assert live.wait_study(study["id"], timeout=180)["state"] == "done"
     record("security", "YADE child XMLRPC/Python prompt reachable from the host", requests=1, let_in=0)
+
+
+@pytest.fixture(scope="module")
+def proxied(tmp_path_factory, redis_url):
+    """The API alone behind a (pretend) reverse proxy on 127.0.0.1 that serves it as grainlab.example.org."""
+    s = _api_only(tmp_path_factory.mktemp("proxied"), GRAINLAB_TRUSTED_PROXIES="127.0.0.1/32",
+                  GRAINLAB_ALLOWED_HOSTS="grainlab.example.org", GRAINLAB_AUTH_FAILURES_PER_MIN="5")
+    yield s
+    s.stop_all()
+
+
+def test_only_requests_naming_this_service_are_answered(guarded):
+    """DNS rebinding: a page of evil.example whose name now resolves to 127.0.0.1 sends Host: evil.example."""
+    reader = {"Authorization": "Bearer reader-token"}
+    refused = ["evil.example", f"evil.example:{guarded.port}", f"127.0.0.1.evil.example:{guarded.port}",
+               "localhost.evil.example"]
+    for host in refused:
+        for path in ("/api/studies", "/", "/openapi.json"):
+            r = httpx.get(f"{guarded.url}{path}", headers={**reader, "Host": host}, timeout=10)
+            assert r.status_code == 400, (host, path, r.status_code)
+            assert "GRAINLAB_ALLOWED_HOSTS" in r.json()["detail"] and host in r.json()["detail"]
+            assert r.headers["x-content-type-options"] == "nosniff"
+    for host in (f"127.0.0.1:{guarded.port}", f"localhost:{guarded.port}", "localhost", f"[::1]:{guarded.port}"):
+        assert httpx.get(f"{guarded.url}/api/studies", headers={**reader, "Host": host}).status_code == 200, host
+    record("security", "DNS rebinding: requests naming another Host", requests=len(refused) * 3, let_in=0)
+
+
+def test_a_client_cannot_vouch_for_its_own_origin(guarded):
+    """X-Forwarded-Host from a client that is no configured proxy is ignored (it made a foreign Origin pass)."""
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    for origin, forwarded in (("https://evil.example", "evil.example"),
+                              (f"http://evil.example:{guarded.port}", f"evil.example:{guarded.port}")):
+        r = httpx.post(f"{guarded.url}/api/studies/preview", json=SPEC,
+                       headers={**auth, "Origin": origin, "X-Forwarded-Host": forwarded})
+        assert r.status_code == 403 and "cross-site" in r.json()["detail"], (origin, r.status_code, r.text)
+    record("security", "cross-site writes vouched for by a client's X-Forwarded-Host", requests=2, let_in=0)
+
+
+def test_a_configured_proxy_is_believed(proxied):
+    """Behind GRAINLAB_TRUSTED_PROXIES the forwarded Host is the one checked, and the site's own page may write."""
+    site = {"Host": f"127.0.0.1:{proxied.port}", "X-Forwarded-Host": "grainlab.example.org",
+            "X-Forwarded-Proto": "https", "Origin": "https://grainlab.example.org"}
+    assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=site).status_code == 200
+    assert httpx.get(f"{proxied.url}/api/studies", headers={"Host": "grainlab.example.org"}).status_code == 200
+    rebound = {**site, "X-Forwarded-Host": "evil.example", "Origin": "https://evil.example"}
+    assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=rebound).status_code == 400
+    foreign = {**site, "Origin": "https://evil.example"}
+    assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=foreign).status_code == 403

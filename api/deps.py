@@ -40,7 +40,14 @@ def _matches(given: str, expected: str) -> bool:
     return bool(expected) and hmac.compare_digest(given.encode(), expected.encode())
 
 
-async def require_write(credentials: Credentials, config: SettingsDep) -> str:
+def _no_token_in_url(request: Request) -> None:
+    if any(name.lower().endswith("token") for name in request.query_params):
+        raise HTTPException(status.HTTP_400_BAD_REQUEST, "a token goes in the 'Authorization: Bearer <token>' "
+                                                         "header, never in the URL (URLs are logged)")
+
+
+async def require_write(request: Request, credentials: Credentials, config: SettingsDep) -> str:
+    _no_token_in_url(request)
     token = _token(credentials)
     if not _matches(token, config.api_token):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid 'Authorization: Bearer <token>' is required",
@@ -49,9 +56,10 @@ async def require_write(credentials: Credentials, config: SettingsDep) -> str:
 
 
 async def require_read(request: Request, credentials: Credentials, config: SettingsDep) -> None:
+    _no_token_in_url(request)
     if not config.read_token:
         return
-    token = _token(credentials) or request.query_params.get("token", "")
+    token = _token(credentials)
     if not (_matches(token, config.read_token) or _matches(token, config.api_token)):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
                             headers={"WWW-Authenticate": "Bearer"})

@@ -20,6 +20,7 @@ from .routes import cases, meta, specimens, studies
 
 def create_app() -> FastAPI:
     settings = get_settings()
+    _redact_access_log()
     app = FastAPI(title="grainlab", version=__version__,
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
@@ -54,6 +55,17 @@ def create_app() -> FastAPI:
 
     app.openapi = openapi
     return app
+
+
+def _redact_access_log() -> None:
+    """A token sent in a URL anyway never reaches the access log (it is refused with 400 too)."""
+    import logging
+
+    from core.redact import UrlTokens
+
+    access = logging.getLogger("uvicorn.access")
+    if not any(isinstance(f, UrlTokens) for f in access.filters):
+        access.addFilter(UrlTokens())
 
 
 async def _out_of_range(_request, exc: Exception) -> JSONResponse:

@@ -104,7 +104,7 @@ def test_a_read_token_can_be_required(guarded):
         assert httpx.get(f"{guarded.url}{path}", headers={"Authorization": "Bearer nope"}).status_code == 401
     ok = {"Authorization": "Bearer reader-token"}
     assert httpx.get(f"{guarded.url}/api/studies", headers=ok).status_code == 200
-    assert httpx.get(f"{guarded.url}/api/studies?token=reader-token").status_code == 200  # browser downloads
+    assert httpx.get(f"{guarded.url}/api/studies?token=reader-token").status_code == 400  # headers only
     assert httpx.get(f"{guarded.url}/api/studies", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
     assert httpx.get(f"{guarded.url}/api/health").status_code in (200, 503)  # health stays open for probes
     record("security", "reads without the read token (when one is set)", requests=len(paths) * 2, let_in=0)
@@ -385,3 +385,17 @@ def test_a_configured_proxy_is_believed(proxied):
     assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=rebound).status_code == 400
     foreign = {**site, "Origin": "https://evil.example"}
     assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=foreign).status_code == 403
+
+
+def test_tokens_are_never_taken_from_a_url_nor_logged(guarded):
+    """A token in a query string was accepted, and uvicorn's access log kept it in plain text."""
+    for method, path in (("GET", "/api/studies?token=reader-token"),
+                         ("GET", "/api/cases/1/result.nc?access_token=reader-token&x=1"),
+                         ("POST", f"/api/studies/1/cancel?token={TOKEN}")):
+        r = httpx.request(method, f"{guarded.url}{path}", timeout=10)
+        assert r.status_code == 400 and "Authorization" in r.json()["detail"], (path, r.status_code, r.text)
+    log = wait_for(lambda: (t := (guarded.data_dir / "api.log").read_text()) and "/api/studies/1/cancel?" in t and t,
+                   10, "the access log's lines")
+    assert "reader-token" not in log and TOKEN not in log
+    assert "/api/studies?token=[redacted]" in log
+    record("security", "tokens in a URL (accepted? written to the access log?)", requests=3, let_in=0)

@@ -12,6 +12,7 @@ from core.config import get_settings
 from simulations.study import StudySpec
 from storage.files import StorageError
 
+from .authlimit import AuthFailureLimit
 from .errors import request_validation_handler
 from .hosts import ForwardedHeaders, TrustedHosts
 from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
@@ -24,6 +25,7 @@ def create_app() -> FastAPI:
     app = FastAPI(title="grainlab", version=__version__,
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
+    app.add_middleware(AuthFailureLimit, per_min=settings.auth_failures_per_min)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(SameOriginWrites, allowed=tuple(settings.allowed_origins.split(",")))
     app.add_middleware(TrustedHosts, allowed=settings.allowed_hosts)

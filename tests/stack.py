@@ -48,6 +48,7 @@ def stack_env(data_dir: Path, queue: str, database_url: str = "", redis_url: str
         "GRAINLAB_DATA_DIR": str(data_dir), "GRAINLAB_QUEUE": queue, "GRAINLAB_REDIS_URL": redis_url,
         "GRAINLAB_API_TOKEN": TOKEN, "GRAINLAB_DATABASE_URL": database_url,
         "GRAINLAB_HEARTBEAT_S": "1", "GRAINLAB_STALE_AFTER_S": "10", "PYTHONUNBUFFERED": "1",
+        "GRAINLAB_AUTH_FAILURES_PER_MIN": "0",  # tests refused on purpose; the limit's own test turns it on
     })
     env.update(extra)
     return env

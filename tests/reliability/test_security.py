@@ -399,3 +399,42 @@ def test_tokens_are_never_taken_from_a_url_nor_logged(guarded):
     assert "reader-token" not in log and TOKEN not in log
     assert "/api/studies?token=[redacted]" in log
     record("security", "tokens in a URL (accepted? written to the access log?)", requests=3, let_in=0)
+
+
+@pytest.fixture(scope="module")
+def limited(tmp_path_factory, redis_url):
+    """The API alone, with no proxy trusted and 5 failed authentications a minute per address."""
+    s = _api_only(tmp_path_factory.mktemp("limited"), GRAINLAB_AUTH_FAILURES_PER_MIN="5")
+    yield s
+    s.stop_all()
+
+
+def _from(address: str) -> httpx.Client:
+    """A client whose connections leave from ``address`` (any 127.x.y.z reaches a loopback server)."""
+    return httpx.Client(transport=httpx.HTTPTransport(local_address=address), timeout=10)
+
+
+def test_failed_authentications_are_limited_per_address(limited, proxied):
+    guesses = 20
+    with _from("127.0.0.1") as c:
+        answers = [c.post(f"{limited.url}/api/studies/1/cancel",
+                          headers={"Authorization": f"Bearer guess-{i}", "X-Forwarded-For": f"10.0.0.{i}"})
+                   for i in range(guesses)]  # a forged X-Forwarded-For does not make a new address
+        codes = [r.status_code for r in answers]
+        assert codes == [401] * 5 + [429] * (guesses - 5), codes
+        last = answers[-1]
+        assert 1 <= int(last.headers["retry-after"]) <= 12 and "failed authentications" in last.json()["detail"]
+        # while limited even the right token is refused unread, so a guess past the limit learns nothing
+        assert c.get(f"{limited.url}/api/studies", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
+        assert c.post(f"{limited.url}/api/studies/1/cancel").status_code == 401  # no credentials: nothing guessed
+    with _from("127.0.0.2") as c:  # another address has its own count
+        assert c.post(f"{limited.url}/api/studies/99/cancel",
+                      headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 404  # past auth: no study 99
+    # behind a configured proxy the forwarded address is the one counted
+    for client, expected in (("203.0.113.7", [401] * 5 + [429] * 3), ("203.0.113.8", [401])):
+        codes = [httpx.post(f"{proxied.url}/api/studies/1/cancel", timeout=10,
+                            headers={"Authorization": "Bearer nope", "X-Forwarded-For": client}).status_code
+                 for _ in expected]
+        assert codes == expected, (client, codes)
+    record("security", "token guessing (20 wrong tokens from one address, limit 5/min)", requests=guesses,
+           let_in=0, limited=guesses - 5)

@@ -65,6 +65,15 @@ async def require_read(request: Request, credentials: Credentials, config: Setti
                             headers={"WWW-Authenticate": "Bearer"})
 
 
+async def require_log_reader(request: Request, credentials: Credentials, config: SettingsDep) -> None:
+    """Logs are for readers only: the read token when one is set; without one reads are open to
+    anybody, so a log needs the write token."""
+    if config.read_token:
+        await require_read(request, credentials, config)
+    else:
+        await require_write(request, credentials, config)
+
+
 MAX_ID = 2**31 - 1  # ids and offsets fit the database's INTEGER on every backend (else a 500, not a 404)
 StudyId = Annotated[int, Path(ge=1, le=MAX_ID, description="A study's id")]
 CaseId = Annotated[int, Path(ge=1, le=MAX_ID, description="A case's id")]
@@ -72,3 +81,4 @@ Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 
 SessionDep = Annotated[Session, Depends(get_session)]
 WriteToken = Annotated[str, Depends(require_write)]
+LogReader = Depends(require_log_reader)

@@ -61,10 +61,14 @@ def allocator_library(allocator: str) -> str | None:
     return library
 
 
+# The service's secrets stay out of YADE: its Python prompt is reachable where no network namespace is
+SECRETS = ("GRAINLAB_API_TOKEN", "GRAINLAB_READ_TOKEN", "GRAINLAB_DATABASE_URL", "GRAINLAB_REDIS_URL")
+
+
 def child_env(threads: int = 1, allocator: str = "jemalloc") -> dict[str, str]:
     """The child runs under Debian's Python: drop the service's virtual environment from its env.
     `allocator`: the child's malloc (allocator_library)."""
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", *SECRETS)}
     library = allocator_library(allocator)
     if library:
         env["LD_PRELOAD"] = " ".join(filter(None, (library, env.get("LD_PRELOAD"))))

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from core import redact
 from core.config import get_settings
 from simulations import get_kind
 from simulations.runner import child_env, command, write_job
@@ -175,6 +176,8 @@ def _scalar(value: Any):
 
 
 def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
+    if kwargs.get("reason"):  # shown to every reader: no machine paths, tokens or YADE's cookie
+        kwargs["reason"] = redact.log_text(kwargs["reason"], settings=get_settings())
     with session_scope() as session:
         case_store.finish_case(session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, **kwargs)
     log.info("case %s %s %s", case_id, outcome, kwargs.get("reason") or "")
@@ -251,7 +254,8 @@ def prepare_specimen(specimen_id: str) -> None:
         reason = outcome.reason() if not outcome.ok else "YADE did not write the specimen"
     with session_scope() as session:
         specimen_store.finish_specimen(session=session, specimen_id=specimen_id, ok=ok, path=relative,
-                                       checksum=checksum, info=info, reason=reason)
+                                       checksum=checksum, info=info,
+                                       reason=reason and redact.log_text(reason, settings=settings))
     shutil.rmtree(out_dir, ignore_errors=True)
     _dispatch_waiting(specimen_id)
 

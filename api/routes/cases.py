@@ -5,12 +5,14 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, HTTPException
 from fastapi.responses import FileResponse, PlainTextResponse
 
+from core import redact
+from core.config import get_settings
 from storage import cases as case_store
 from storage import files, results
 from storage.studies import NotFound
 from workers import dispatch
 
-from ..deps import CaseId, SessionDep, WriteToken, require_read
+from ..deps import CaseId, LogReader, SessionDep, WriteToken, require_read
 from ..schemas import CancelResult, CasePublic, ErrorBody
 from ..views import case_public
 
@@ -52,9 +54,10 @@ def case_curves(case_id: CaseId, session: SessionDep, names: str = "", max_point
     return results.curves(row.result_path, wanted, max(10, min(max_points, 5000)), checksum=row.checksum)
 
 
-@router.get("/{case_id}/log", response_class=PlainTextResponse, responses=NOT_FOUND)
+@router.get("/{case_id}/log", response_class=PlainTextResponse, responses=NOT_FOUND, dependencies=[LogReader])
 def case_log(case_id: CaseId, session: SessionDep, lines: int = 200):
-    """The tail of the YADE log of the case's last attempt."""
+    """The tail of the YADE log of the case's last attempt, for readers only (the read token when one is
+    set, else the write token); paths relative to the data directory, tokens and YADE's cookie removed."""
     row = _case(session, case_id, with_attempts=True)
     if not row.attempts:
         return PlainTextResponse("")
@@ -63,7 +66,7 @@ def case_log(case_id: CaseId, session: SessionDep, lines: int = 200):
     if not path.exists():
         return PlainTextResponse("")
     text = path.read_text(errors="replace").splitlines()[-max(1, min(lines, 5000)):]
-    return PlainTextResponse("\n".join(text))
+    return PlainTextResponse(redact.log_text("\n".join(text), settings=get_settings()))
 
 
 @router.post("/{case_id}/retry", response_model=CasePublic,

@@ -6,6 +6,7 @@ import httpx
 import pytest
 
 from client.api import ENDPOINTS
+from tests.stack import TOKEN
 
 # Fields the client and the CLI read from each response model.
 USED_FIELDS = {
@@ -119,7 +120,7 @@ def test_every_422_is_documented_as_error_body(openapi):
 
 
 def test_log_not_found_is_json(openapi, stack):
-    r = httpx.get(f"{stack.url}/api/cases/987654/log", timeout=10)
+    r = httpx.get(f"{stack.url}/api/cases/987654/log", headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10)
     assert r.status_code == 404 and r.headers["content-type"].startswith("application/json")
     doc = openapi["paths"]["/api/cases/{case_id}/log"]["get"]["responses"]["404"]
     assert _ref(_json_schema(doc)) == "ErrorBody"

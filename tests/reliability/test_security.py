@@ -438,3 +438,45 @@ def test_failed_authentications_are_limited_per_address(limited, proxied):
         assert codes == expected, (client, codes)
     record("security", "token guessing (20 wrong tokens from one address, limit 5/min)", requests=guesses,
            let_in=0, limited=guesses - 5)
+
+
+COOKIE = re.compile(r"auth cookie `(?!\[redacted\])")
+
+
+def test_case_logs_are_for_readers_only_without_paths_or_secrets(live):
+    """The log was open to anybody (no read token set), with absolute paths and YADE's prompt cookie."""
+    study = submit(live, name="log")
+    assert live.wait_study(study["id"], timeout=180)["state"] == "done"
+    path = f"{live.url}/api/cases/{study['cases'][0]['id']}/log"
+    for headers in ({}, {"Authorization": "Bearer wrong"}):
+        assert httpx.get(path, headers=headers, timeout=10).status_code == 401, headers
+    r = httpx.get(path, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10)
+    assert r.status_code == 200 and "Welcome to Yade" in r.text, r.text[:300]
+    assert "auth cookie `[redacted]'" in r.text and not COOKIE.search(r.text), r.text[:500]
+    assert str(live.data_dir) not in r.text and str(ROOT) not in r.text, r.text[:500]
+    assert "Running script simulations/scripts/" in r.text
+    record("security", "case logs: read without a token, paths and YADE's cookie shown", requests=3, let_in=0)
+
+
+def test_with_a_read_token_it_opens_the_logs(guarded):
+    path = f"{guarded.url}/api/cases/987654/log"
+    assert httpx.get(path, timeout=10).status_code == 401
+    assert httpx.get(path, headers={"Authorization": "Bearer reader-token"}, timeout=10).status_code == 404
+
+
+def test_failure_reasons_carry_no_paths_or_secrets_and_yade_gets_no_token(tmp_path, redis_url):
+    """A failed case's reason (YADE's last lines, shown to every reader) had the same paths and cookie."""
+    crash = tmp_path / "crash"
+    crash.write_text("#!/bin/sh\necho \"TCP python prompt on localhost:9000, auth cookie \\`kasdey'\"\n"
+                     "for a; do last=$a; done\necho \"cannot read $last, token=[$GRAINLAB_API_TOKEN]\" >&2\nexit 7\n")
+    crash.chmod(0o755)
+    stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(crash)}).start()
+    try:
+        study = submit(stack, name="crash")
+        assert stack.wait_study(study["id"], timeout=120)["state"] == "failed"
+        reasons = [c["reason"] for c in cases_of(stack, study["id"])]
+    finally:
+        stack.stop_all()
+    for reason in reasons:
+        assert "cannot read work/" in reason and "token=[]" in reason, reason
+        assert str(stack.data_dir) not in reason and "kasdey" not in reason and TOKEN not in reason, reason

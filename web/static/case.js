@@ -74,9 +74,10 @@ async function load() {
   document.querySelector("#case-attempts tbody").replaceChildren(...(c.attempts.length ? c.attempts.map((a) => grainlab.el("tr", {},
     ...[a.number, a.worker || "", new Date(a.started_at).toLocaleString(), a.ended_at ? new Date(a.ended_at).toLocaleString() : "", a.outcome, a.reason || ""]
       .map((v) => grainlab.el("td", {}, v)))) : [grainlab.el("tr", {}, grainlab.el("td", { colspan: "6", class: "muted" }, c.cache_hit ? "none: the result was reused" : "none yet"))]));
-  const log = await fetch(`/api/cases/${caseId}/log?lines=120`);
+  const log = await grainlab.readerText(`/api/cases/${caseId}/log?lines=120`);
   const pre = document.getElementById("case-log");
-  pre.textContent = log.ok ? (await log.text()) || "(empty)" : `(log unavailable: ${log.status})`;
+  document.getElementById("log-needs-token").hidden = log.status !== 401;
+  pre.textContent = log.ok ? log.text || "(empty)" : `(log unavailable: ${log.status})`;
   pre.scrollTop = pre.scrollHeight;
   await specimen(c.specimen);
   if (c.state === "done" && !plotted) { await plots(kind, c.summary); plotted = true; }
@@ -99,5 +100,6 @@ document.addEventListener("DOMContentLoaded", async () => {
   kinds = await grainlab.get("/api/kinds");
   document.getElementById("cancel-case").addEventListener("click", () => act("POST", `/api/cases/${caseId}/cancel`, "Case cancelled"));
   document.getElementById("retry-case").addEventListener("click", () => act("POST", `/api/cases/${caseId}/retry`, "Case queued again"));
+  document.getElementById("log-token").addEventListener("click", async () => { if (await grainlab.token(true)) poll(); });
   poll();
 });

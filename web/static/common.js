@@ -57,6 +57,12 @@ const grainlab = {
     }
     return { ok: false, status: 401, body: null };
   },
+  // A read for token holders only (a case's log): sends the stored token if any, never asks for one.
+  async readerText(path) {
+    const token = sessionStorage.getItem(this.tokenKey);
+    const r = await fetch(path, { headers: token ? { Authorization: `Bearer ${token}` } : {} });
+    return { ok: r.ok, status: r.status, text: r.ok ? await r.text() : "" };
+  },
   async post(path, body) {  // a read-only POST (preview): no token
     const r = await fetch(path, { method: "POST", headers: { "Content-Type": "application/json", Accept: "application/json" },
       body: JSON.stringify(body) });

@@ -53,8 +53,12 @@ class Settings(BaseSettings):
     auth_failures_per_min: float = Field(10.0, ge=0, description=(
         "Failed authentications a minute per client address (bursts of as many); past them every "
         "authenticated request from that address gets 429 until the bucket refills. 0 turns it off."))
-    heartbeat_s: float = Field(5.0, gt=0)
-    stale_after_s: float = Field(60.0, gt=0, description="An attempt without heartbeat this long is requeued.")
+    heartbeat_s: float = Field(5.0, gt=0, description=(
+        "A worker's beat: its beacon for /api/health is renewed this often and lasts 3 beats; "
+        "it sweeps every 2 beats."))
+    stale_after_s: float = Field(30.0, gt=0, description=(
+        "A running attempt whose heartbeat (about every second while YADE runs) is this old is taken "
+        "for lost and its case requeued by a sweep."))
     max_infra_retries: int = Field(3, ge=0)
 
     @field_validator("prepare_threads", mode="before")

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import logging
+import threading
 
+import redis
 from celery import Celery
-from celery.signals import worker_process_init, worker_ready
+from celery.signals import worker_process_init, worker_ready, worker_shutdown
 
 from core.config import get_settings
 
@@ -39,30 +41,55 @@ def _fresh_connections(**_: object) -> None:
     reset_engine()
 
 
-@worker_ready.connect
-def _start_sweeper(**_: object) -> None:
-    """The main worker process sweeps every few seconds, even while its pool runs a long case."""
-    import threading
-    import time
+BEACON_BEATS = 3  # a worker's beacon outlives this many missed beats, then /api/health drops it
+_stopping = threading.Event()
+_beacon_lock = threading.Lock()
 
-    from .execute import sweep
 
-    import redis
-
+def _beacon_key() -> str:
     from api.health import worker_key
 
     from .execute import worker_name
 
-    name = worker_name()
+    return worker_key(settings.queue, worker_name())
+
+
+@worker_ready.connect
+def _start_sweeper(**_: object) -> None:
+    """The main worker process beats (its beacon for /api/health) and sweeps every other beat, even while
+    its pool runs a long case."""
+    from .execute import sweep
+
+    key = _beacon_key()
 
     def loop() -> None:
         beacon = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
-        while True:
+        beats = 0
+        while not _stopping.is_set():
             try:
-                beacon.set(worker_key(settings.queue, name), "alive", ex=int(settings.heartbeat_s * 6))
-                sweep()
+                with _beacon_lock:
+                    if _stopping.is_set():
+                        break
+                    beacon.set(key, "alive", px=int(settings.heartbeat_s * BEACON_BEATS * 1000))
+                if beats % 2 == 0:
+                    sweep()
             except Exception:  # noqa: BLE001 - a sweep failing must not stop the next one
                 logging.getLogger("grainlab.sweeper").exception("sweep failed")
-            time.sleep(settings.heartbeat_s * 2)
+            beats += 1
+            _stopping.wait(settings.heartbeat_s)
 
     threading.Thread(target=loop, name="grainlab-sweeper", daemon=True).start()
+
+
+@worker_shutdown.connect
+def _drop_beacon(**_: object) -> None:
+    """A worker that stops leaves /api/health at once, not when its beacon expires."""
+    with _beacon_lock:
+        _stopping.set()
+        client = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
+        try:
+            client.delete(_beacon_key())
+        except redis.RedisError:
+            pass
+        finally:
+            client.close()

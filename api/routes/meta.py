@@ -17,7 +17,12 @@ router = APIRouter(prefix="/api", tags=["meta"])
 
 @router.get("/health", response_model=Health, responses={503: {"model": Health}})
 def health():
-    """200 when the database, the broker and at least one worker answer; 503 says which is down."""
+    """200 when the database, the broker and at least one worker answer; 503 says which is down.
+
+    A worker counts while its beacon lasts, 3 beats of GRAINLAB_HEARTBEAT_S (5 s): one that stops leaves at
+    once, one that is killed within 15 s. A case it was running stays `running` until another worker's
+    sweep (every 2 beats) finds its attempt silent for GRAINLAB_STALE_AFTER_S (30 s): within 40 s.
+    """
     report = check_health()
     return JSONResponse(report.model_dump(), status_code=200 if report.ok else 503)
 

@@ -15,7 +15,7 @@ import math
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from .middleware import _send_json
+from .middleware import send_json
 from .ratelimit import TokenBucket
 
 
@@ -43,7 +43,7 @@ class AuthFailureLimit:
         wait = self.bucket.wait(address)
         if wait > 0:
             seconds = str(math.ceil(wait))
-            await _send_json(send, 429, f"too many failed authentications from {address}: at most "
+            await send_json(send, 429, f"too many failed authentications from {address}: at most "
                                         f"{self.per_min:g} a minute; retry in {seconds} s",
                              headers={"Retry-After": seconds})
             return

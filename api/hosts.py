@@ -7,7 +7,7 @@ import ipaddress
 from starlette.datastructures import Headers
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from .middleware import _send_json
+from .middleware import send_json
 
 LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
 FORWARDED = (b"x-forwarded-for", b"x-forwarded-host", b"x-forwarded-proto")
@@ -88,7 +88,7 @@ class TrustedHosts:
         if scope["type"] == "http":
             host = Headers(scope=scope).get("host", "")
             if not self._allowed(hostname(host), scope):
-                await _send_json(send, 400, f"Host {host[:200]!r} is not a name this service answers to; "
+                await send_json(send, 400, f"Host {host[:200]!r} is not a name this service answers to; "
                                             "the operator can add it to GRAINLAB_ALLOWED_HOSTS")
                 return
         await self.app(scope, receive, send)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -9,6 +11,7 @@ from sqlalchemy.exc import DataError
 
 from core import __version__
 from core.config import get_settings
+from core.redact import UrlTokens
 from simulations.study import StudySpec
 from storage.files import StorageError
 
@@ -61,10 +64,6 @@ def create_app() -> FastAPI:
 
 def _redact_access_log() -> None:
     """A token sent in a URL anyway never reaches the access log (it is refused with 400 too)."""
-    import logging
-
-    from core.redact import UrlTokens
-
     access = logging.getLogger("uvicorn.access")
     if not any(isinstance(f, UrlTokens) for f in access.filters):
         access.addFilter(UrlTokens())
@@ -78,8 +77,6 @@ async def _out_of_range(_request, exc: Exception) -> JSONResponse:
 
 async def _refused_path(_request, exc: Exception) -> JSONResponse:
     """A stored path that resolves outside the data directory (a tampered database row) is never served."""
-    import logging
-
     logging.getLogger("grainlab.api").error("refused to serve a stored path: %s", exc)
     return JSONResponse({"detail": "this file is not available"}, status_code=404)
 

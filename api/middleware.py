@@ -22,7 +22,7 @@ HEADERS = {
 WRITE_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
 
 
-async def _send_json(send: Send, status: int, detail: str, headers: dict[str, str] | None = None) -> None:
+async def send_json(send: Send, status: int, detail: str, headers: dict[str, str] | None = None) -> None:
     body = json.dumps({"detail": detail}).encode()
     extra = [(k.lower().encode(), v.encode()) for k, v in (headers or {}).items()]
     headers = [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
@@ -76,10 +76,10 @@ class BodyLimit:
         length = Headers(scope=scope).get("content-length")
         if length is not None:
             if not length.strip().isdigit():
-                await _send_json(send, 400, "Content-Length is not a number")
+                await send_json(send, 400, "Content-Length is not a number")
                 return
             if int(length) > self.max_bytes:
-                await _send_json(send, 413, self._too_large(length.strip()))
+                await send_json(send, 413, self._too_large(length.strip()))
                 return
         received = 0
         started = False
@@ -104,7 +104,7 @@ class BodyLimit:
         except BodyTooLarge:
             if started:
                 raise
-            await _send_json(send, 413, self._too_large(f"more than {self.max_bytes}"))
+            await send_json(send, 413, self._too_large(f"more than {self.max_bytes}"))
 
 
 class SameOriginWrites:
@@ -123,7 +123,7 @@ class SameOriginWrites:
             headers = Headers(scope=scope)
             origin = headers.get("origin")
             if origin is not None and not self._same_site(origin, headers):
-                await _send_json(send, 403, f"cross-site write refused (Origin {origin[:200]!r})")
+                await send_json(send, 403, f"cross-site write refused (Origin {origin[:200]!r})")
                 return
         await self.app(scope, receive, send)
 

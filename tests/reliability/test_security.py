@@ -447,7 +447,9 @@ def test_case_logs_are_for_readers_only_without_paths_or_secrets(live):
     """The log was open to anybody (no read token set), with absolute paths and YADE's prompt cookie."""
     study = submit(live, name="log")
     assert live.wait_study(study["id"], timeout=180)["state"] == "done"
-    path = f"{live.url}/api/cases/{study['cases'][0]['id']}/log"
+    case = cases_of(live, study["id"])[0]
+    ran = case["source_case_id"] if case["cache_hit"] else case["id"]  # an earlier study may have run it
+    path = f"{live.url}/api/cases/{ran}/log"
     for headers in ({}, {"Authorization": "Bearer wrong"}):
         assert httpx.get(path, headers=headers, timeout=10).status_code == 401, headers
     r = httpx.get(path, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10)

@@ -296,7 +296,8 @@ class Client:
         return self._json("GET", f"/api/cases/{int(case_id)}")
 
     def log(self, case_id: int, lines: int = 200) -> str:
-        """The tail of the YADE log of the case's last attempt."""
+        """The tail of the YADE log of the case's last attempt (for token holders: the read token when the
+        service has one, else the write token)."""
         return self._send("GET", f"/api/cases/{int(case_id)}/log", params={"lines": lines}).text
 
     # -- writes -----------------------------------------------------------------------------------

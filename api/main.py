@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import re
 
 from fastapi import Depends, FastAPI, HTTPException, Request
@@ -11,10 +12,13 @@ from sqlalchemy.exc import DataError
 
 from core import __version__
 from core.config import get_settings
+from core.redact import UrlTokens
 from storage.files import StorageError
 
+from .authlimit import AuthFailureLimit
 from .deps import single_query_values
 from .errors import request_validation_handler
+from .hosts import ForwardedHeaders, TrustedHosts
 from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
 from .openapi import document
 from .routes import cases, meta, specimens, studies
@@ -22,12 +26,16 @@ from .routes import cases, meta, specimens, studies
 
 def create_app() -> FastAPI:
     settings = get_settings()
+    _redact_access_log()
     app = FastAPI(title="grainlab", version=__version__, dependencies=[Depends(single_query_values)],
                   docs_url=None, redoc_url=None,  # web.docs serves them
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
+    app.add_middleware(AuthFailureLimit, per_min=settings.auth_failures_per_min)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(SameOriginWrites, allowed=tuple(settings.allowed_origins.split(",")))
+    app.add_middleware(TrustedHosts, allowed=settings.allowed_hosts)
+    app.add_middleware(ForwardedHeaders, trusted=settings.trusted_proxies)
     app.add_middleware(SecurityHeaders)
     app.add_exception_handler(RequestValidationError, request_validation_handler)
     app.add_exception_handler(OverflowError, _out_of_range)
@@ -45,6 +53,13 @@ def create_app() -> FastAPI:
 
     document(app, settings)
     return app
+
+
+def _redact_access_log() -> None:
+    """A token sent in a URL anyway never reaches the access log (it is refused with 400 too)."""
+    access = logging.getLogger("uvicorn.access")
+    if not any(isinstance(f, UrlTokens) for f in access.filters):
+        access.addFilter(UrlTokens())
 
 
 async def _out_of_range(_request, exc: Exception) -> JSONResponse:
@@ -73,8 +88,6 @@ def _documented_methods(paths: dict, path: str) -> list[str]:
 
 async def _refused_path(_request, exc: Exception) -> JSONResponse:
     """A stored path that resolves outside the data directory (a tampered database row) is never served."""
-    import logging
-
     logging.getLogger("grainlab.api").error("refused to serve a stored path: %s", exc)
     return JSONResponse({"detail": "this file is not available"}, status_code=404)
 

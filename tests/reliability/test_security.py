@@ -104,7 +104,7 @@ def test_a_read_token_can_be_required(guarded):
         assert httpx.get(f"{guarded.url}{path}", headers={"Authorization": "Bearer nope"}).status_code == 401
     ok = {"Authorization": "Bearer reader-token"}
     assert httpx.get(f"{guarded.url}/api/studies", headers=ok).status_code == 200
-    assert httpx.get(f"{guarded.url}/api/studies?token=reader-token").status_code == 200  # browser downloads
+    assert httpx.get(f"{guarded.url}/api/studies?token=reader-token").status_code == 400  # headers only
     assert httpx.get(f"{guarded.url}/api/studies", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
     assert httpx.get(f"{guarded.url}/api/health").status_code in (200, 503)  # health stays open for probes
     record("security", "reads without the read token (when one is set)", requests=len(paths) * 2, let_in=0)
@@ -341,3 +341,148 @@ def test_yade_childrens_servers_are_out_of_reach(live):
         assert not _listening_ports(pid), f"child {pid} listens on {_listening_ports(pid)} in the host namespace"
     assert live.wait_study(study["id"], timeout=180)["state"] == "done"
     record("security", "YADE child XMLRPC/Python prompt reachable from the host", requests=1, let_in=0)
+
+
+@pytest.fixture(scope="module")
+def proxied(tmp_path_factory, redis_url):
+    """The API alone behind a (pretend) reverse proxy on 127.0.0.1 that serves it as grainlab.example.org."""
+    s = _api_only(tmp_path_factory.mktemp("proxied"), GRAINLAB_TRUSTED_PROXIES="127.0.0.1/32",
+                  GRAINLAB_ALLOWED_HOSTS="grainlab.example.org", GRAINLAB_AUTH_FAILURES_PER_MIN="5")
+    yield s
+    s.stop_all()
+
+
+def test_only_requests_naming_this_service_are_answered(guarded):
+    """DNS rebinding: a page of evil.example whose name now resolves to 127.0.0.1 sends Host: evil.example."""
+    reader = {"Authorization": "Bearer reader-token"}
+    refused = ["evil.example", f"evil.example:{guarded.port}", f"127.0.0.1.evil.example:{guarded.port}",
+               "localhost.evil.example"]
+    for host in refused:
+        for path in ("/api/studies", "/", "/openapi.json"):
+            r = httpx.get(f"{guarded.url}{path}", headers={**reader, "Host": host}, timeout=10)
+            assert r.status_code == 400, (host, path, r.status_code)
+            assert "GRAINLAB_ALLOWED_HOSTS" in r.json()["detail"] and host in r.json()["detail"]
+            assert r.headers["x-content-type-options"] == "nosniff"
+    for host in (f"127.0.0.1:{guarded.port}", f"localhost:{guarded.port}", "localhost", f"[::1]:{guarded.port}"):
+        assert httpx.get(f"{guarded.url}/api/studies", headers={**reader, "Host": host}).status_code == 200, host
+    record("security", "DNS rebinding: requests naming another Host", requests=len(refused) * 3, let_in=0)
+
+
+def test_a_client_cannot_vouch_for_its_own_origin(guarded):
+    """X-Forwarded-Host from a client that is no configured proxy is ignored (it made a foreign Origin pass)."""
+    auth = {"Authorization": f"Bearer {TOKEN}"}
+    for origin, forwarded in (("https://evil.example", "evil.example"),
+                              (f"http://evil.example:{guarded.port}", f"evil.example:{guarded.port}")):
+        r = httpx.post(f"{guarded.url}/api/studies/preview", json=SPEC,
+                       headers={**auth, "Origin": origin, "X-Forwarded-Host": forwarded})
+        assert r.status_code == 403 and "cross-site" in r.json()["detail"], (origin, r.status_code, r.text)
+    record("security", "cross-site writes vouched for by a client's X-Forwarded-Host", requests=2, let_in=0)
+
+
+def test_a_configured_proxy_is_believed(proxied):
+    """Behind GRAINLAB_TRUSTED_PROXIES the forwarded Host is the one checked, and the site's own page may write."""
+    site = {"Host": f"127.0.0.1:{proxied.port}", "X-Forwarded-Host": "grainlab.example.org",
+            "X-Forwarded-Proto": "https", "Origin": "https://grainlab.example.org"}
+    assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=site).status_code == 200
+    assert httpx.get(f"{proxied.url}/api/studies", headers={"Host": "grainlab.example.org"}).status_code == 200
+    rebound = {**site, "X-Forwarded-Host": "evil.example", "Origin": "https://evil.example"}
+    assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=rebound).status_code == 400
+    foreign = {**site, "Origin": "https://evil.example"}
+    assert httpx.post(f"{proxied.url}/api/studies/preview", json=SPEC, headers=foreign).status_code == 403
+
+
+def test_tokens_are_never_taken_from_a_url_nor_logged(guarded):
+    """A token in a query string was accepted, and uvicorn's access log kept it in plain text."""
+    for method, path in (("GET", "/api/studies?token=reader-token"),
+                         ("GET", "/api/cases/1/result.nc?access_token=reader-token&x=1"),
+                         ("POST", f"/api/studies/1/cancel?token={TOKEN}")):
+        r = httpx.request(method, f"{guarded.url}{path}", timeout=10)
+        assert r.status_code == 400 and "Authorization" in r.json()["detail"], (path, r.status_code, r.text)
+    log = wait_for(lambda: (t := (guarded.data_dir / "api.log").read_text()) and "/api/studies/1/cancel?" in t and t,
+                   10, "the access log's lines")
+    assert "reader-token" not in log and TOKEN not in log
+    assert "/api/studies?token=[redacted]" in log
+    record("security", "tokens in a URL (accepted? written to the access log?)", requests=3, let_in=0)
+
+
+@pytest.fixture(scope="module")
+def limited(tmp_path_factory, redis_url):
+    """The API alone, with no proxy trusted and 5 failed authentications a minute per address."""
+    s = _api_only(tmp_path_factory.mktemp("limited"), GRAINLAB_AUTH_FAILURES_PER_MIN="5")
+    yield s
+    s.stop_all()
+
+
+def _from(address: str) -> httpx.Client:
+    """A client whose connections leave from ``address`` (any 127.x.y.z reaches a loopback server)."""
+    return httpx.Client(transport=httpx.HTTPTransport(local_address=address), timeout=10)
+
+
+def test_failed_authentications_are_limited_per_address(limited, proxied):
+    guesses = 20
+    with _from("127.0.0.1") as c:
+        answers = [c.post(f"{limited.url}/api/studies/1/cancel",
+                          headers={"Authorization": f"Bearer guess-{i}", "X-Forwarded-For": f"10.0.0.{i}"})
+                   for i in range(guesses)]  # a forged X-Forwarded-For does not make a new address
+        codes = [r.status_code for r in answers]
+        assert codes == [401] * 5 + [429] * (guesses - 5), codes
+        last = answers[-1]
+        assert 1 <= int(last.headers["retry-after"]) <= 12 and "failed authentications" in last.json()["detail"]
+        # while limited even the right token is refused unread, so a guess past the limit learns nothing
+        assert c.get(f"{limited.url}/api/studies", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
+        assert c.post(f"{limited.url}/api/studies/1/cancel").status_code == 401  # no credentials: nothing guessed
+    with _from("127.0.0.2") as c:  # another address has its own count
+        assert c.post(f"{limited.url}/api/studies/99/cancel",
+                      headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 404  # past auth: no study 99
+    # behind a configured proxy the forwarded address is the one counted
+    for client, expected in (("203.0.113.7", [401] * 5 + [429] * 3), ("203.0.113.8", [401])):
+        codes = [httpx.post(f"{proxied.url}/api/studies/1/cancel", timeout=10,
+                            headers={"Authorization": "Bearer nope", "X-Forwarded-For": client}).status_code
+                 for _ in expected]
+        assert codes == expected, (client, codes)
+    record("security", "token guessing (20 wrong tokens from one address, limit 5/min)", requests=guesses,
+           let_in=0, limited=guesses - 5)
+
+
+COOKIE = re.compile(r"auth cookie `(?!\[redacted\])")
+
+
+def test_case_logs_are_for_readers_only_without_paths_or_secrets(live):
+    """The log was open to anybody (no read token set), with absolute paths and YADE's prompt cookie."""
+    study = submit(live, name="log")
+    assert live.wait_study(study["id"], timeout=180)["state"] == "done"
+    case = cases_of(live, study["id"])[0]
+    ran = case["source_case_id"] if case["cache_hit"] else case["id"]  # an earlier study may have run it
+    path = f"{live.url}/api/cases/{ran}/log"
+    for headers in ({}, {"Authorization": "Bearer wrong"}):
+        assert httpx.get(path, headers=headers, timeout=10).status_code == 401, headers
+    r = httpx.get(path, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=10)
+    assert r.status_code == 200 and "Welcome to Yade" in r.text, r.text[:300]
+    assert "auth cookie `[redacted]'" in r.text and not COOKIE.search(r.text), r.text[:500]
+    assert str(live.data_dir) not in r.text and str(ROOT) not in r.text, r.text[:500]
+    assert "Running script simulations/scripts/" in r.text
+    record("security", "case logs: read without a token, paths and YADE's cookie shown", requests=3, let_in=0)
+
+
+def test_with_a_read_token_it_opens_the_logs(guarded):
+    path = f"{guarded.url}/api/cases/987654/log"
+    assert httpx.get(path, timeout=10).status_code == 401
+    assert httpx.get(path, headers={"Authorization": "Bearer reader-token"}, timeout=10).status_code == 404
+
+
+def test_failure_reasons_carry_no_paths_or_secrets_and_yade_gets_no_token(tmp_path, redis_url):
+    """A failed case's reason (YADE's last lines, shown to every reader) had the same paths and cookie."""
+    crash = tmp_path / "crash"
+    crash.write_text("#!/bin/sh\necho \"TCP python prompt on localhost:9000, auth cookie \\`kasdey'\"\n"
+                     "for a; do last=$a; done\necho \"cannot read $last, token=[$GRAINLAB_API_TOKEN]\" >&2\nexit 7\n")
+    crash.chmod(0o755)
+    stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(crash)}).start()
+    try:
+        study = submit(stack, name="crash")
+        assert stack.wait_study(study["id"], timeout=120)["state"] == "failed"
+        reasons = [c["reason"] for c in cases_of(stack, study["id"])]
+    finally:
+        stack.stop_all()
+    for reason in reasons:
+        assert "cannot read work/" in reason and "token=[]" in reason, reason
+        assert str(stack.data_dir) not in reason and "kasdey" not in reason and TOKEN not in reason, reason

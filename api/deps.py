@@ -40,7 +40,14 @@ def _matches(given: str, expected: str) -> bool:
     return bool(expected) and hmac.compare_digest(given.encode(), expected.encode())
 
 
-async def require_write(credentials: Credentials, config: SettingsDep) -> str:
+def _no_token_in_url(request: Request) -> None:
+    if any(name.lower().endswith("token") for name in request.query_params):
+        raise HTTPException(status.HTTP_400_BAD_REQUEST, "a token goes in the 'Authorization: Bearer <token>' "
+                                                         "header, never in the URL (URLs are logged)")
+
+
+async def require_write(request: Request, credentials: Credentials, config: SettingsDep) -> str:
+    _no_token_in_url(request)
     token = _token(credentials)
     if not _matches(token, config.api_token):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid 'Authorization: Bearer <token>' is required",
@@ -49,12 +56,33 @@ async def require_write(credentials: Credentials, config: SettingsDep) -> str:
 
 
 async def require_read(request: Request, credentials: Credentials, config: SettingsDep) -> None:
+    _no_token_in_url(request)
     if not config.read_token:
         return
-    token = _token(credentials) or request.query_params.get("token", "")
+    token = _token(credentials)
     if not (_matches(token, config.read_token) or _matches(token, config.api_token)):
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
                             headers={"WWW-Authenticate": "Bearer"})
+
+
+async def single_query_values(request: Request) -> None:
+    """Refuse a query parameter given twice: every one here takes one value (``?lines=1&lines=x``
+    was read as its last value, not refused)."""
+    seen: set[str] = set()
+    for key, _ in request.query_params.multi_items():
+        if key in seen:
+            raise HTTPException(422, [{"loc": ["query", key], "type": "repeated_parameter",
+                                       "msg": f"{key!r} is given more than once; give it once"}])
+        seen.add(key)
+
+
+async def require_log_reader(request: Request, credentials: Credentials, config: SettingsDep) -> None:
+    """Logs are for readers only: the read token when one is set; without one reads are open to
+    anybody, so a log needs the write token."""
+    if config.read_token:
+        await require_read(request, credentials, config)
+    else:
+        await require_write(request, credentials, config)
 
 
 MAX_ID = 2**31 - 1  # ids and offsets fit the database's INTEGER on every backend (else a 500, not a 404)
@@ -64,3 +92,4 @@ Offset = Annotated[int, Query(ge=0, le=MAX_ID)]
 
 SessionDep = Annotated[Session, Depends(get_session)]
 WriteToken = Annotated[str, Depends(require_write)]
+LogReader = Depends(require_log_reader)

@@ -13,6 +13,8 @@ from sqlalchemy.orm import Session
 from core.config import Settings, get_settings
 from storage.db import session_scope
 
+from . import session as dashboard_session
+
 
 def get_session() -> Iterator[Session]:
     with session_scope() as session:
@@ -46,6 +48,17 @@ def _no_token_in_url(request: Request) -> None:
                                                          "header, never in the URL (URLs are logged)")
 
 
+def reader_token(token: str, config: Settings) -> bool:
+    """Whether ``token`` may read: the read token or the write token, compared in constant time."""
+    return _matches(token, config.read_token) or _matches(token, config.api_token)
+
+
+async def offers_reader_token(request: Request, credentials: Credentials, config: SettingsDep) -> bool:
+    """Whether the ``Authorization`` header carries a token that may read (the dashboard's login)."""
+    _no_token_in_url(request)
+    return reader_token(_token(credentials), config)
+
+
 async def require_write(request: Request, credentials: Credentials, config: SettingsDep) -> str:
     _no_token_in_url(request)
     token = _token(credentials)
@@ -56,12 +69,13 @@ async def require_write(request: Request, credentials: Credentials, config: Sett
 
 
 async def require_read(request: Request, credentials: Credentials, config: SettingsDep) -> None:
+    """With a read token set: the read or the write token, or the dashboard's session cookie."""
     _no_token_in_url(request)
     if not config.read_token:
         return
-    token = _token(credentials)
-    if not (_matches(token, config.read_token) or _matches(token, config.api_token)):
-        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token is required",
+    if not (reader_token(_token(credentials), config)
+            or dashboard_session.valid(request.cookies.get(dashboard_session.COOKIE, ""), config.read_token)):
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a read token (or a dashboard login, /login) is required",
                             headers={"WWW-Authenticate": "Bearer"})
 
 

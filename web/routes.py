@@ -9,6 +9,8 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from fastapi.templating import Jinja2Templates
 
+from core.config import get_settings
+
 HERE = Path(__file__).resolve().parent
 templates = Jinja2Templates(directory=HERE / "templates")
 
@@ -25,8 +27,10 @@ def vendor_bundles() -> dict[str, Path]:
 def mount_dashboard(app: FastAPI) -> None:
     from .api_extra import router as extra
     from .docs import mount_docs
+    from .login import logged_in, router as login
 
     app.include_router(extra)
+    app.include_router(login)
     app.mount("/static", StaticFiles(directory=HERE / "static"), name="static")
     mount_docs(app, templates)
     vendor = vendor_bundles()
@@ -39,7 +43,13 @@ def mount_dashboard(app: FastAPI) -> None:
         return FileResponse(vendor[name], media_type=kind, headers={"Cache-Control": "public, max-age=86400"})
 
     def page(request: Request, template: str, title: str, nav: str, **context):
-        return templates.TemplateResponse(request, template, {"title": title, "nav": nav, **context})
+        signed_in = logged_in(request, get_settings().read_token)
+        return templates.TemplateResponse(request, template, {"title": title, "nav": nav, "logged_in": signed_in,
+                                                              **context})
+
+    @app.get("/login", response_class=HTMLResponse, include_in_schema=False)
+    def login_page(request: Request):
+        return page(request, "login.html", "Log in", "")
 
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def studies_page(request: Request):

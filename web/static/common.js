@@ -3,8 +3,20 @@
 const grainlab = {
   async get(path) {
     const r = await fetch(path, { headers: { Accept: "application/json" } });
+    if (r.status === 401 && this.login()) return new Promise(() => {});  // the page is leaving: no error to draw
     if (!r.ok) throw new Error(`${path}: ${r.status}`);
     return r.json();
+  },
+
+  // Reads refused (a read token is set and there is no session yet): the login page, then back here.
+  login() {
+    if (location.pathname === "/login") return false;
+    location.replace(`/login?next=${encodeURIComponent(location.pathname + location.search)}`);
+    return true;
+  },
+  async logout() {
+    await fetch("/logout", { method: "POST" });
+    location.replace("/login");
   },
 
   // The write token: asked once in a dialog, kept in sessionStorage (this tab only).
@@ -57,7 +69,8 @@ const grainlab = {
     }
     return { ok: false, status: 401, body: null };
   },
-  // A read for token holders only (a case's log): sends the stored token if any, never asks for one.
+  // A read for token holders only (a case's log): sends the stored token if any, never asks for one;
+  // the session cookie goes with it by itself (same origin), so a logged-in reader sees the log.
   async readerText(path) {
     const token = sessionStorage.getItem(this.tokenKey);
     const r = await fetch(path, { headers: token ? { Authorization: `Bearer ${token}` } : {} });
@@ -168,4 +181,6 @@ document.addEventListener("DOMContentLoaded", () => {
   grainlab.showForget();
   const b = document.getElementById("forget-token");
   if (b) b.addEventListener("click", () => { sessionStorage.removeItem(grainlab.tokenKey); grainlab.showForget(); grainlab.toast("Token forgotten."); });
+  const out = document.getElementById("logout");
+  if (out) out.addEventListener("click", () => grainlab.logout());
 });

@@ -134,6 +134,20 @@ class Stack:
         self.wait_healthy()
         return self
 
+    def start_api_alone(self) -> "Stack":
+        """The API without a worker, once it answers: for tests that read and refuse, never run a case."""
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.start_api()
+
+        def answers() -> bool:
+            try:
+                return httpx.get(f"{self.url}/openapi.json", timeout=2).status_code == 200
+            except httpx.HTTPError:
+                return False
+
+        wait_for(answers, 60, "the API answering")
+        return self
+
     def wait_study(self, study_id: int, timeout: float = 600, until=("done", "failed", "cancelled")) -> dict:
         deadline = time.monotonic() + timeout
         with self.client() as c:

@@ -1,0 +1,141 @@
+"""The dashboard's login with a read token set (GRAINLAB_READ_TOKEN): in a real headless Chromium
+against the real API, with a synthetic study (bench/synthetic.py, no YADE). Before logging in a page
+shows the login form; a wrong token is refused; the read token buys an HttpOnly, SameSite=Strict
+session cookie that draws the pages, never a token in a URL; logout ends it. Over HTTP: the cookie
+reads but never writes, and failed logins count against the failed-authentication limit."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+
+from tests.stack import TOKEN, Stack
+
+selenium = pytest.importorskip("selenium")
+from selenium.webdriver.common.by import By  # noqa: E402
+
+from bench import synthetic  # noqa: E402
+from tests.browser import available, chromium, js_errors, open_page, plot_traces, wait  # noqa: E402
+
+READER = "reader-login-token"
+COOKIE = "grainlab_session"
+
+
+def _stack(data_dir, **env: str):
+    s = Stack(data_dir=data_dir, extra_env={"GRAINLAB_READ_TOKEN": READER, **env}).start_api_alone()
+    yield s
+    s.stop_all()
+    from tests.conftest import _drop_queue
+
+    _drop_queue(s.queue)
+
+
+@pytest.fixture(scope="module")
+def guarded(tmp_path_factory, redis_url):
+    """The API alone with a read token, and a synthetic study of four finished cases."""
+    for s in _stack(tmp_path_factory.mktemp("login")):
+        s.study_id, s.case_ids = synthetic.seed_into(s.env, "login-study", {"beta_r": [0.0, 0.2],
+                                                                           "confining_pressure_kpa": [100, 200]})
+        yield s
+
+
+@pytest.fixture(scope="module")
+def limited(tmp_path_factory, redis_url):
+    """The API alone with a read token and three failed authentications a minute."""
+    yield from _stack(tmp_path_factory.mktemp("login-limited"), GRAINLAB_AUTH_FAILURES_PER_MIN="3")
+
+
+def _login(stack: Stack, token: str) -> httpx.Response:
+    return httpx.post(f"{stack.url}/login", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+
+
+def _log_in_through_the_form(driver, token: str) -> None:
+    box = driver.find_element(By.ID, "login-token")
+    box.clear()
+    box.send_keys(token)
+    driver.find_element(By.ID, "login-ok").click()
+
+
+@pytest.mark.skipif(not available(), reason="Debian's chromium and chromedriver are needed")
+def test_the_dashboard_logs_in_reads_and_logs_out(guarded):
+    study_id, case_id = guarded.study_id, guarded.case_ids[0]
+    with chromium() as driver:
+        # before: the studies page sends the reader to the login form, not to a page of 401s
+        driver.get(f"{guarded.url}/?name=login")
+        wait(driver, lambda d: d.find_elements(By.ID, "login-form") and d.find_element(By.ID, "login-form").is_displayed(),
+             20, lambda: f"no login form at {driver.current_url}; console: {js_errors(driver)}")
+        assert "/login?next=" in driver.current_url
+
+        _log_in_through_the_form(driver, "wrong-token")
+        error = driver.find_element(By.ID, "login-error")
+        wait(driver, lambda d: error.is_displayed(), 10, "a wrong token was not refused on the page")
+        assert "refused" in error.text and driver.get_cookie(COOKIE) is None
+
+        _log_in_through_the_form(driver, READER)
+        wait(driver, lambda d: "/login" not in d.current_url, 10, lambda: f"still at {driver.current_url}")
+        assert driver.current_url == f"{guarded.url}/?name=login"  # back where the reader was going
+        wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, f"#studies tr[data-study-id='{study_id}']"), 20,
+             "the studies list did not draw the study")
+
+        cookie = driver.get_cookie(COOKIE)
+        assert cookie["httpOnly"] is True and cookie["sameSite"] == "Strict", cookie
+        assert not cookie["secure"]  # plain http here; over https it is Secure
+        assert READER not in cookie["value"] and TOKEN not in cookie["value"]
+        assert driver.execute_script("return document.cookie") == ""  # out of the pages' scripts' reach
+
+        open_page(driver, f"{guarded.url}/studies/{study_id}")
+        wait(driver, lambda d: len(plot_traces(d, "plot-deviatoric_stress") or []) == 4, 20,
+             "the study page did not draw its four curves")
+        open_page(driver, f"{guarded.url}/cases/{case_id}")
+        assert not driver.find_element(By.ID, "log-needs-token").is_displayed()  # the log reads with the cookie
+        assert "unavailable" not in driver.find_element(By.ID, "case-log").text
+
+        driver.find_element(By.ID, "logout").click()
+        wait(driver, lambda d: d.current_url.startswith(f"{guarded.url}/login"), 10, "logout did not end at /login")
+        assert driver.get_cookie(COOKIE) is None
+        driver.get(f"{guarded.url}/studies/{study_id}")
+        wait(driver, lambda d: d.find_elements(By.ID, "login-form"), 20, "after logout the study page still read")
+        assert not js_errors(driver)
+
+    # the tokens never travelled in a URL: the access log has every request line the browser sent
+    log = (guarded.data_dir / "api.log").read_text()
+    assert "POST /login" in log and f"GET /api/studies/{study_id}" in log
+    assert READER not in log and "wrong-token" not in log
+
+
+def test_the_session_cookie_reads_but_never_writes(guarded):
+    assert _login(guarded, "wrong").status_code == 401
+    assert _login(guarded, READER).cookies.get(COOKIE) is not None
+    r = _login(guarded, TOKEN)  # the write token logs in too, for reads
+    session = r.cookies[COOKIE]
+    assert r.status_code == 204 and READER not in session and TOKEN not in session
+    header = r.headers["set-cookie"].lower()
+    assert "httponly" in header and "samesite=strict" in header and "path=/" in header
+
+    study, case = guarded.study_id, guarded.case_ids[0]
+    with httpx.Client(base_url=guarded.url, cookies={COOKIE: session}, timeout=10) as c:
+        for path in ("/api/studies", f"/api/studies/{study}", f"/api/studies/{study}/cases",
+                     f"/api/cases/{case}", f"/api/cases/{case}/log"):
+            assert c.get(path).status_code == 200, path
+        same_site = {"Origin": guarded.url}
+        for path in (f"/api/studies/{study}/cancel", f"/api/cases/{case}/retry", "/api/studies"):
+            r = c.post(path, json={}, headers=same_site)
+            assert r.status_code == 401, (path, r.status_code, r.text)
+    # a forged or altered value reads nothing
+    version, expiry, signature = session.split(".")
+    for forged in (f"{version}.{int(expiry) + 3600}.{signature}", f"{version}.{expiry}.{'0' * len(signature)}",
+                   READER, TOKEN):
+        assert httpx.get(f"{guarded.url}/api/studies", cookies={COOKIE: forged}).status_code == 401, forged
+    # logout clears the cookie; a token in the URL is refused, never taken
+    out = httpx.post(f"{guarded.url}/logout", cookies={COOKIE: session})
+    assert out.status_code == 204 and 'grainlab_session=""' in out.headers["set-cookie"]
+    assert "max-age=0" in out.headers["set-cookie"].lower()
+    assert httpx.post(f"{guarded.url}/login?token={READER}").status_code == 400
+
+
+def test_failed_logins_count_against_the_failed_authentication_limit(limited):
+    codes = [_login(limited, f"guess-{i}").status_code for i in range(3)]
+    assert codes == [401, 401, 401]
+    refused = _login(limited, READER)  # past the limit even the right token learns nothing
+    assert refused.status_code == 429 and "Retry-After" in refused.headers
+    assert COOKIE not in refused.cookies

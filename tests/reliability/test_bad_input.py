@@ -13,7 +13,7 @@ import pytest
 from tests.stack import TOKEN, Stack
 
 from . import fuzz
-from .common import raw_http, record, wait_for
+from .common import raw_http, record
 
 STUDY_BODIES = ("--include-name", "POST /api/studies", "--include-name", "POST /api/studies/preview")
 
@@ -22,21 +22,12 @@ STUDY_BODIES = ("--include-name", "POST /api/studies", "--include-name", "POST /
 def api(tmp_path_factory, redis_url):
     """The API alone (no worker: generated valid studies are stored and queued, never run)."""
     s = Stack(data_dir=tmp_path_factory.mktemp("badinput"), extra_env={"GRAINLAB_RATE_LIMIT_PER_MIN": "0"})
-    s.data_dir.mkdir(parents=True, exist_ok=True)
-    s.start_api()
-    wait_for(lambda: _answers(s), 60, "the API answering")
+    s.start_api_alone()
     yield s
     s.stop_all()
     from tests.conftest import _drop_queue
 
     _drop_queue(s.queue)
-
-
-def _answers(stack: Stack) -> bool:
-    try:
-        return httpx.get(f"{stack.url}/openapi.json", timeout=2).status_code == 200
-    except httpx.HTTPError:
-        return False
 
 
 def test_schemathesis_every_check_fuzzing_and_stateful_links(api):

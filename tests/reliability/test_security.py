@@ -24,18 +24,7 @@ SPEC = {"name": "sec", "kind": "triaxial", "base": {**TINY}}
 
 
 def _api_only(data_dir: Path, **env: str) -> Stack:
-    s = Stack(data_dir=data_dir, extra_env=env)
-    data_dir.mkdir(parents=True, exist_ok=True)
-    s.start_api()
-    wait_for(lambda: _answers(s), 60, "the API answering")
-    return s
-
-
-def _answers(stack: Stack) -> bool:
-    try:
-        return httpx.get(f"{stack.url}/openapi.json", timeout=2).status_code == 200
-    except httpx.HTTPError:
-        return False
+    return Stack(data_dir=data_dir, extra_env=env).start_api_alone()
 
 
 @pytest.fixture(scope="module")

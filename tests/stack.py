@@ -76,6 +76,10 @@ class Stack:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
         return httpx.Client(base_url=self.url, headers=headers, timeout=30)
 
+    def log_in(self, token: str) -> httpx.Response:
+        """The dashboard's login (POST /login, the token in the header); its cookie is in the answer."""
+        return httpx.post(f"{self.url}/login", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+
     def _spawn(self, name: str, argv: list[str]) -> subprocess.Popen:
         log = open(self.data_dir / f"{name}.log", "ab")
         proc = subprocess.Popen(argv, cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,

@@ -16,6 +16,7 @@ from pathlib import Path
 import httpx
 import pytest
 
+from bench import synthetic
 from tests.stack import ROOT, TOKEN, Stack
 
 from .common import TINY, cases_of, raw_http, record, running_case, submit, wait_for
@@ -457,6 +458,41 @@ def test_with_a_read_token_it_opens_the_logs(guarded):
     path = f"{guarded.url}/api/cases/987654/log"
     assert httpx.get(path, timeout=10).status_code == 401
     assert httpx.get(path, headers={"Authorization": "Bearer reader-token"}, timeout=10).status_code == 404
+
+
+SESSION = "grainlab_session"
+
+
+def test_the_dashboard_session_cookie_reads_but_never_writes(guarded):
+    """The dashboard's login (web/login.py): its cookie authorises reads only, and cannot be forged."""
+    study, (case, *_) = synthetic.seed_into(guarded.env, "session", {"beta_r": [0.0, 0.2]})
+    assert guarded.log_in("wrong").status_code == 401
+    assert guarded.log_in("reader-token").cookies.get(SESSION) is not None
+    r = guarded.log_in(TOKEN)  # the write token logs in too, for reads
+    session = r.cookies[SESSION]
+    assert r.status_code == 204 and "reader-token" not in session and TOKEN not in session
+    header = r.headers["set-cookie"].lower()
+    assert "httponly" in header and "samesite=strict" in header and "path=/" in header
+
+    with httpx.Client(base_url=guarded.url, cookies={SESSION: session}, timeout=10) as c:
+        for path in ("/api/studies", f"/api/studies/{study}", f"/api/studies/{study}/cases",
+                     f"/api/cases/{case}", f"/api/cases/{case}/log"):
+            assert c.get(path).status_code == 200, path
+        same_site = {"Origin": guarded.url}  # what the dashboard's own page would send
+        for path in (f"/api/studies/{study}/cancel", f"/api/cases/{case}/retry", "/api/studies"):
+            r = c.post(path, json={}, headers=same_site)
+            assert r.status_code == 401, (path, r.status_code, r.text)
+    # a forged or altered value reads nothing
+    version, expiry, signature = session.split(".")
+    for forged in (f"{version}.{int(expiry) + 3600}.{signature}", f"{version}.{expiry}.{'0' * len(signature)}",
+                   "reader-token", TOKEN):
+        assert httpx.get(f"{guarded.url}/api/studies", cookies={SESSION: forged}).status_code == 401, forged
+    # logout clears the cookie; a token in the URL is refused, never taken
+    out = httpx.post(f"{guarded.url}/logout", cookies={SESSION: session})
+    assert out.status_code == 204 and 'grainlab_session=""' in out.headers["set-cookie"]
+    assert "max-age=0" in out.headers["set-cookie"].lower()
+    assert httpx.post(f"{guarded.url}/login?token=reader-token").status_code == 400
+    record("security", "writes and forged values with the dashboard's session cookie", requests=7, let_in=0)
 
 
 def test_failure_reasons_carry_no_paths_or_secrets_and_yade_gets_no_token(tmp_path, redis_url):

@@ -6,7 +6,6 @@ reads but never writes, and failed logins count against the failed-authenticatio
 
 from __future__ import annotations
 
-import httpx
 import pytest
 
 from tests.stack import TOKEN, Stack
@@ -43,10 +42,6 @@ def guarded(tmp_path_factory, redis_url):
 def limited(tmp_path_factory, redis_url):
     """The API alone with a read token and three failed authentications a minute."""
     yield from _stack(tmp_path_factory.mktemp("login-limited"), GRAINLAB_AUTH_FAILURES_PER_MIN="3")
-
-
-def _login(stack: Stack, token: str) -> httpx.Response:
-    return httpx.post(f"{stack.url}/login", headers={"Authorization": f"Bearer {token}"}, timeout=10)
 
 
 def _log_in_through_the_form(driver, token: str) -> None:
@@ -103,39 +98,9 @@ def test_the_dashboard_logs_in_reads_and_logs_out(guarded):
     assert READER not in log and "wrong-token" not in log
 
 
-def test_the_session_cookie_reads_but_never_writes(guarded):
-    assert _login(guarded, "wrong").status_code == 401
-    assert _login(guarded, READER).cookies.get(COOKIE) is not None
-    r = _login(guarded, TOKEN)  # the write token logs in too, for reads
-    session = r.cookies[COOKIE]
-    assert r.status_code == 204 and READER not in session and TOKEN not in session
-    header = r.headers["set-cookie"].lower()
-    assert "httponly" in header and "samesite=strict" in header and "path=/" in header
-
-    study, case = guarded.study_id, guarded.case_ids[0]
-    with httpx.Client(base_url=guarded.url, cookies={COOKIE: session}, timeout=10) as c:
-        for path in ("/api/studies", f"/api/studies/{study}", f"/api/studies/{study}/cases",
-                     f"/api/cases/{case}", f"/api/cases/{case}/log"):
-            assert c.get(path).status_code == 200, path
-        same_site = {"Origin": guarded.url}
-        for path in (f"/api/studies/{study}/cancel", f"/api/cases/{case}/retry", "/api/studies"):
-            r = c.post(path, json={}, headers=same_site)
-            assert r.status_code == 401, (path, r.status_code, r.text)
-    # a forged or altered value reads nothing
-    version, expiry, signature = session.split(".")
-    for forged in (f"{version}.{int(expiry) + 3600}.{signature}", f"{version}.{expiry}.{'0' * len(signature)}",
-                   READER, TOKEN):
-        assert httpx.get(f"{guarded.url}/api/studies", cookies={COOKIE: forged}).status_code == 401, forged
-    # logout clears the cookie; a token in the URL is refused, never taken
-    out = httpx.post(f"{guarded.url}/logout", cookies={COOKIE: session})
-    assert out.status_code == 204 and 'grainlab_session=""' in out.headers["set-cookie"]
-    assert "max-age=0" in out.headers["set-cookie"].lower()
-    assert httpx.post(f"{guarded.url}/login?token={READER}").status_code == 400
-
-
 def test_failed_logins_count_against_the_failed_authentication_limit(limited):
-    codes = [_login(limited, f"guess-{i}").status_code for i in range(3)]
+    codes = [limited.log_in(f"guess-{i}").status_code for i in range(3)]
     assert codes == [401, 401, 401]
-    refused = _login(limited, READER)  # past the limit even the right token learns nothing
+    refused = limited.log_in(READER)  # past the limit even the right token learns nothing
     assert refused.status_code == 429 and "Retry-After" in refused.headers
     assert COOKIE not in refused.cookies

@@ -476,7 +476,8 @@ def test_the_dashboard_session_cookie_reads_but_never_writes(guarded):
 
     with httpx.Client(base_url=guarded.url, cookies={SESSION: session}, timeout=10) as c:
         for path in ("/api/studies", f"/api/studies/{study}", f"/api/studies/{study}/cases",
-                     f"/api/cases/{case}", f"/api/cases/{case}/log"):
+                     f"/api/cases/{case}", f"/api/cases/{case}/log", f"/api/cases/{case}/result.nc",
+                     f"/api/studies/{study}/dataset.nc"):  # download links are navigations: no header
             assert c.get(path).status_code == 200, path
         same_site = {"Origin": guarded.url}  # what the dashboard's own page would send
         for path in (f"/api/studies/{study}/cancel", f"/api/cases/{case}/retry", "/api/studies"):

@@ -81,6 +81,12 @@ def test_the_dashboard_logs_in_reads_and_logs_out(guarded):
         open_page(driver, f"{guarded.url}/studies/{study_id}")
         wait(driver, lambda d: len(plot_traces(d, "plot-deviatoric_stress") or []) == 4, 20,
              "the study page did not draw its four curves")
+        # the page's event stream (EventSource cannot send a header) opens on the cookie alone
+        opened = driver.execute_async_script(
+            "const done = arguments[arguments.length - 1], es = new EventSource(arguments[0]);"
+            "es.onopen = () => { es.close(); done('open'); }; es.onerror = () => { es.close(); done('error'); };",
+            f"/api/studies/{study_id}/events")
+        assert opened == "open"
         open_page(driver, f"{guarded.url}/cases/{case_id}")
         assert not driver.find_element(By.ID, "log-needs-token").is_displayed()  # the log reads with the cookie
         assert "unavailable" not in driver.find_element(By.ID, "case-log").text

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
-from pydantic import Field, model_validator
+from pydantic import Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from .base import CaseKind, MaterialParams, Variable, unit
 
@@ -15,6 +17,22 @@ PAPER_RADIUS_M = 0.1
 
 BOX_LOW_M, BOX_HIGH_M = 0.01, 1000.0
 Length = Annotated[float, Field(gt=BOX_LOW_M, le=BOX_HIGH_M)]
+# The preparation grows or shrinks the grains until they fill the box at target_porosity; a box
+# whose grains would change radius by more than this is refused. The widest change a box scaled
+# from the paper's implies over the allowed porosities and spreads: the paper's own box is
+# admitted (simulations/TRIAXIAL.md).
+RADIUS_TOLERANCE = 0.25
+
+
+def grains_volume_m3(n_particles: int, mean_radius_m: float, radius_spread: float) -> float:
+    """Solid volume of n_particles grains with radii uniform in mean_radius·(1 ± radius_spread), m³."""
+    return n_particles * 4.0 / 3.0 * math.pi * mean_radius_m ** 3 * (1.0 + radius_spread ** 2)
+
+
+def filling_radius_m(box_m: list[float], porosity: float, n_particles: int, radius_spread: float) -> float:
+    """Mean radius at which n_particles grains fill the box at the given porosity, m."""
+    solid = box_m[0] * box_m[1] * box_m[2] * (1.0 - porosity)
+    return (solid / grains_volume_m3(n_particles, 1.0, radius_spread)) ** (1 / 3)
 
 
 class TriaxialParams(MaterialParams):
@@ -25,7 +43,10 @@ class TriaxialParams(MaterialParams):
     sample_size_m: list[Length] | None = Field(
         None, min_length=3, max_length=3,
         description="Specimen box [x, y, z], y axial. Left out: the paper's 2.9 × 5.8 × 2.9 m scaled "
-                    "with (n_particles/10000)^(1/3) and mean_radius_m/0.1, keeping the aspect ratio.",
+                    "with (n_particles/10000)^(1/3) and mean_radius_m/0.1, keeping the aspect ratio. "
+                    "The preparation grows or shrinks the grains until they fill the box at "
+                    "target_porosity: a box in which they would end more than 25 % off mean_radius_m "
+                    "is refused.",
         json_schema_extra=unit("m"))
     confining_pressure_kpa: float = Field(99.0, ge=1.0, le=10_000.0, description="Isotropic confinement σ3.",
                                           json_schema_extra=unit("kPa", "σ3"))
@@ -48,7 +69,29 @@ class TriaxialParams(MaterialParams):
                                  f"outside {BOX_LOW_M} < side ≤ {BOX_HIGH_M} m; give sample_size_m, or change "
                                  "mean_radius_m")
             self.sample_size_m = box
+        self._check_fill()
         return self
+
+    def _check_fill(self) -> None:
+        """Refuse a box that cannot hold the grains at mean_radius_m (or that they would rattle in)."""
+        box = self.sample_size_m
+        radius = filling_radius_m(box, self.target_porosity, self.n_particles, self.radius_spread)
+        change = radius / self.mean_radius_m - 1.0
+        if abs(change) <= RADIUS_TOLERANCE:
+            return
+        volume = box[0] * box[1] * box[2]
+        grains = grains_volume_m3(self.n_particles, self.mean_radius_m, self.radius_spread)
+        message = (
+            f"the box {box} m holds {volume:.4g} m³; {self.n_particles} grains of mean_radius_m "
+            f"{self.mean_radius_m:g} m (radius_spread {self.radius_spread:g}) at target_porosity "
+            f"{self.target_porosity:g} need {grains / (1.0 - self.target_porosity):.4g} m³ "
+            f"({grains:.4g} m³ of solid). To fill it the grains would take a mean radius of {radius:.4g} m "
+            f"({change:+.1%}), beyond the ±{RADIUS_TOLERANCE:.0%} allowed; change sample_size_m, "
+            "n_particles or mean_radius_m, or leave sample_size_m out to scale the paper's box")
+        # located at sample_size_m, so a sweep or the form points at the box given
+        raise ValidationError.from_exception_data(type(self).__name__, [InitErrorDetails(
+            type=PydanticCustomError("box_does_not_fit", message.replace("{", "(").replace("}", ")")),
+            loc=("sample_size_m",), input=box)])
 
 
 TRIAXIAL = CaseKind(

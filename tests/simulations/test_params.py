@@ -6,7 +6,7 @@ import annotated_types as at
 import pytest
 from pydantic import ValidationError
 
-from simulations import KINDS, TRIAXIAL
+from simulations import IMPACT, KINDS, TRIAXIAL
 from simulations.base import allowed
 
 
@@ -101,4 +101,43 @@ def test_a_scaled_box_outside_its_own_bounds_is_refused(given):
     although it would not validate as a sample_size_m (0.0029 m, 1573 m)."""
     with pytest.raises(ValidationError, match="sample_size_m: the box scaled"):
         TRIAXIAL.validate(given)
-    assert TRIAXIAL.validate({**given, "sample_size_m": [1, 2, 1]}).sample_size_m == [1, 2, 1]
+    # nor does a given box hold such grains: 1e-4 m grains rattle in it, 10 m grains do not fit
+    with pytest.raises(ValidationError, match="beyond the ±25% allowed"):
+        TRIAXIAL.validate({**given, "sample_size_m": [1, 2, 1]})
+
+
+def test_a_box_too_small_for_its_grains_is_refused_with_the_numbers():
+    """Issue 33: 200,000 grains of 0.1 m in a 2 cm box ran with grains shrunk to a fraction of a
+    millimetre, flagged only in a warning. The refusal names the fields and the volumes."""
+    with pytest.raises(ValidationError) as err:
+        TRIAXIAL.validate({"n_particles": 200_000, "sample_size_m": [0.02, 0.04, 0.02]})
+    first = err.value.errors()[0]
+    assert first["loc"] == ("sample_size_m",) and first["type"] == "box_does_not_fit"
+    for text in ("holds 1.6e-05 m³", "200000 grains of mean_radius_m 0.1 m", "target_porosity 0.373",
+                 "need 1420 m³", "-99.8%", "±25%"):
+        assert text in first["msg"], first["msg"]
+
+
+def test_a_box_too_large_for_its_grains_is_refused():
+    with pytest.raises(ValidationError, match=r"mean radius of 0.19\d+ m \(\+9\d\.\d%\), beyond the ±25% allowed"):
+        TRIAXIAL.validate({"n_particles": 1000, "sample_size_m": [3.0, 6.0, 3.0]})
+
+
+@pytest.mark.parametrize("porosity", [0.3, 0.373, 0.5])
+@pytest.mark.parametrize("spread", [0.0, 0.25, 0.6])
+@pytest.mark.parametrize("n_particles", [100, 10_000, 200_000])
+def test_every_box_scaled_from_the_paper_fits_its_grains(porosity, spread, n_particles):
+    """The tolerance admits the paper's own box (and every box scaled from it), whose grains at
+    the paper's porosity are 12 % smaller than its mean radius."""
+    p = TRIAXIAL.validate({"target_porosity": porosity, "radius_spread": spread, "n_particles": n_particles})
+    assert TRIAXIAL.validate(p.model_dump()).sample_size_m == p.sample_size_m
+
+
+def test_an_impact_layer_keeps_the_grain_size_and_counts_its_grains():
+    """The impact kind cannot make the triaxial mistake: it takes no particle count, the layer's
+    count follows from layer_size_m at mean_radius_m, and a layer too thin or too small is refused."""
+    assert "n_particles" not in IMPACT.params_model.model_fields
+    with pytest.raises(ValidationError, match="at least 4 particle diameters"):
+        IMPACT.validate({"layer_size_m": [0.2, 0.2, 0.06], "projectile_radius_m": 0.05, "mean_radius_m": 0.01})
+    with pytest.raises(ValidationError, match="more than 400000"):
+        IMPACT.validate({"layer_size_m": [20, 20, 3.89], "mean_radius_m": 0.05})

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import annotated_types as at
 import pytest
 from pydantic import ValidationError
 
 from simulations import IMPACT, KINDS, TRIAXIAL
 from simulations.base import allowed
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _bounded_fields():
@@ -131,6 +135,19 @@ def test_every_box_scaled_from_the_paper_fits_its_grains(porosity, spread, n_par
     the paper's porosity are 12 % smaller than its mean radius."""
     p = TRIAXIAL.validate({"target_porosity": porosity, "radius_spread": spread, "n_particles": n_particles})
     assert TRIAXIAL.validate(p.model_dump()).sample_size_m == p.sample_size_m
+
+
+@pytest.mark.parametrize("name", ["demo-triaxial.yaml", "calibration-triaxial.yaml"])
+def test_demo_scale_studies_keep_their_grain_size(name):
+    """The demo-scale studies' box holds their grains at mean_radius_m and target_porosity within
+    1 %, far inside the 10 % beyond which the script warns that the radius changed."""
+    from simulations.study import StudySpec, expand, load_yaml
+    from simulations.triaxial import filling_radius_m
+
+    spec = StudySpec.model_validate(load_yaml((ROOT / "studies" / name).read_text()))
+    for case in expand(spec):
+        radius = filling_radius_m(case.sample_size_m, case.target_porosity, case.n_particles, case.radius_spread)
+        assert radius == pytest.approx(case.mean_radius_m, rel=0.01)
 
 
 def test_an_impact_layer_keeps_the_grain_size_and_counts_its_grains():

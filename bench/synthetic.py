@@ -33,8 +33,12 @@ def curves(params: dict[str, Any], points: int = 400) -> tuple[dict[str, np.ndar
     return arrays, {"peak_deviatoric_stress": float(q.max()), "axial_strain_at_peak": float(e[q.argmax()])}
 
 
-def seed_study(name: str, grid: dict[str, list], base: dict[str, Any] | None = None) -> tuple[int, list[int]]:
-    """Store the study and finish every case with a synthetic result; (study id, case ids)."""
+def seed_study(name: str, grid: dict[str, list], base: dict[str, Any] | None = None,
+               warnings: dict[int, list[str]] | None = None) -> tuple[int, list[int]]:
+    """Store the study and finish every case with a synthetic result; (study id, case ids).
+
+    ``warnings`` gives cases (by their position in sweep order) the warnings a YADE script would
+    have reported: they go to the case's summary and file as the worker puts them."""
     from api.submission import store_study, validate_spec
     from storage import cases as cs, files, results
     from storage.db import session_scope
@@ -45,11 +49,13 @@ def seed_study(name: str, grid: dict[str, list], base: dict[str, Any] | None = N
         study = store_study(session=session, spec=spec, cases=expanded)
         session.flush()
         study_id, todo = study.id, [(c.id, dict(c.params), c.hash) for c in study.cases]
-        for case_id, params, case_hash in todo:
+        for index, (case_id, params, case_hash) in enumerate(todo):
             attempt = cs.claim_case(session=session, case_id=case_id, worker="synthetic")
             if attempt is None:  # already done: an identical case was stored before
                 continue
             arrays, summary = curves(params)
+            if (warnings or {}).get(index):
+                summary["warnings"] = list(warnings[index])
             ds = results.build_case_dataset(kind_name="triaxial", arrays=arrays, attrs=summary, params=params,
                                             case_hash=case_hash, provenance={"synthetic": 1})
             relative = files.case_result_path(case_id, attempt.number)
@@ -60,11 +66,12 @@ def seed_study(name: str, grid: dict[str, list], base: dict[str, Any] | None = N
 
 
 def seed_into(env: dict[str, str], name: str, grid: dict[str, list], base: dict[str, Any] | None = None,
-              ) -> tuple[int, list[int]]:
+              warnings: dict[int, list[str]] | None = None) -> tuple[int, list[int]]:
     """seed_study in a child process with a stack's environment (its data directory and database)."""
     argv = [sys.executable, "-m", "bench.synthetic", "--name", name, "--grid",
             *(f"{k}={','.join(str(v) for v in values)}" for k, values in grid.items()),
-            "--base", *(f"{k}={v}" for k, v in (base or {}).items())]
+            "--base", *(f"{k}={v}" for k, v in (base or {}).items()),
+            "--warn", *(f"{i}:{text}" for i, texts in (warnings or {}).items() for text in texts)]
     out = subprocess.run(argv, env=env, cwd=ROOT, capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"seeding the synthetic study failed:\n{out.stderr[-3000:]}")
@@ -96,10 +103,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--name", default="synthetic")
     ap.add_argument("--grid", nargs="+", required=True, metavar="NAME=V1,V2,...")
     ap.add_argument("--base", nargs="*", default=[], metavar="NAME=V")
+    ap.add_argument("--warn", nargs="*", default=[], metavar="CASE:TEXT",
+                    help="a warning for the case at that position in sweep order (0 first)")
     args = ap.parse_args(argv)
     grid = {k: _values(v) for k, v in (item.split("=", 1) for item in args.grid)}
     base = {k: _values(v)[0] for k, v in (item.split("=", 1) for item in args.base)}
-    study_id, ids = seed_study(args.name, grid, base)
+    warnings: dict[int, list[str]] = {}
+    for item in args.warn:
+        index, text = item.split(":", 1)
+        warnings.setdefault(int(index), []).append(text)
+    study_id, ids = seed_study(args.name, grid, base, warnings)
     print(study_id, *ids, sep="\n")
 
 

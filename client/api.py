@@ -371,6 +371,27 @@ class Client:
                             "reason": reason})
         return out
 
+    def warnings(self, study_id: int) -> list[dict[str, Any]]:
+        """The warnings the simulations of a study's finished cases reported.
+
+        Parameters
+        ----------
+        study_id : int
+            The study.
+
+        Returns
+        -------
+        list of dict
+            One per case with warnings, in case order: ``case_id``, ``point`` (its swept values)
+            and ``warnings`` (the texts, from the case's ``summary.warnings``).
+        """
+        out = []
+        for case in self.cases(study_id):
+            texts = (case.get("summary") or {}).get("warnings") or []
+            if texts:
+                out.append({"case_id": case["id"], "point": case.get("point") or {}, "warnings": list(texts)})
+        return out
+
     def wait(self, study_id: int, *, progress: bool = True, interval: float = 1.0,
              timeout: float | None = None) -> Study:
         """Wait for a study with a progress bar; returns it when done.

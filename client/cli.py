@@ -144,10 +144,24 @@ def _finish(client: Client, studies: dict[int, dict], args: argparse.Namespace, 
                 _err(str(failure))
         elif not args.json:
             print(f"study {sid} done: {study['total']} case(s).  Fetch: grainlab fetch {sid} -o study-{sid}.nc")
+        # what the simulations warned about is shown where the user looks, not only in summary.warnings
+        entry["warnings"] = client.warnings(sid)
+        if not args.json:
+            _print_warnings(entry["warnings"])
         out.append(entry)
     if args.json:
         _print_json(out[0] if single else out)
     return code
+
+
+def _print_warnings(cases: list[dict[str, Any]]) -> None:
+    if not cases:
+        return
+    print(f"{sum(len(c['warnings']) for c in cases)} warning(s) in {len(cases)} case(s):")
+    for case in cases:
+        point = ", ".join(f"{k}={_num(v)}" for k, v in case["point"].items())
+        for text in case["warnings"]:
+            print(f"  case {case['case_id']}{f' ({point})' if point else ''}: {text}")
 
 
 def cmd_submit(args: argparse.Namespace) -> int:

@@ -238,3 +238,31 @@ def test_grainlab_port_alone_reaches_the_local_stack(stack):
     dead = f"http://127.0.0.1:{free_port()}"
     out = run("--retries", "0", "status", url=dead, GRAINLAB_PORT=str(stack.port))
     assert out.returncode == 3 and dead in out.stderr
+
+
+POROSITY_WARNING = "target porosity 0.3730 not reached: 0.4050 with frictionless compaction"
+
+
+def test_wait_ends_with_each_cases_warnings(stack, tmp_path):
+    """Issue 33: the simulations' warnings were only in summary.warnings. `grainlab wait` and
+    `grainlab submit --wait` end by printing them, case by case (the study is seeded with
+    synthetic results, no YADE run; its resubmission is answered from the cache)."""
+    from bench import synthetic
+
+    grid, base = {"beta_r": [0.0, 0.2]}, {"seed": 4343}
+    study_id, ids = synthetic.seed_into(stack.env, "cli-warnings", grid, base, warnings={1: [POROSITY_WARNING]})
+    out = run("wait", str(study_id), url=stack.url)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert "1 warning(s) in 1 case(s):" in lines
+    assert f"  case {ids[1]} (beta_r=0.2): {POROSITY_WARNING}" in lines
+    assert not any(f"case {ids[0]} " in line for line in lines)  # the case without warnings is not listed
+
+    path = tmp_path / "warned.yaml"
+    path.write_text(yaml.safe_dump({"name": "cli-warnings-again", "kind": "triaxial",
+                                    "base": {**synthetic.BASE, **base}, "sweep": {"grid": grid}}))
+    out = run("submit", str(path), "--wait", url=stack.url)
+    assert out.returncode == 0, out.stderr
+    assert "2 reused from earlier runs" in out.stdout and POROSITY_WARNING in out.stdout.splitlines()[-1]
+    data = json.loads(run("submit", str(path), "--wait", "--json", url=stack.url).stdout)
+    assert [w["warnings"] for w in data["warnings"]] == [[POROSITY_WARNING]]

@@ -368,6 +368,25 @@ def test_pages_draw_a_study_of_100_cases(browser, stack):
     assert not js_errors(browser)
 
 
+def test_a_case_row_shows_its_warnings(browser, stack):
+    """Issue 33: a case's warnings were only in its summary. Its row on the study page carries a
+    marker whose tooltip and accessible name give the text; a case without warnings has none."""
+    text = "mean radius after expansion 0.08672 m differs by more than 10% from mean_radius_m 0.1 m"
+    study_id, ids = synthetic.seed_into(stack.env, "web-warnings", {"beta_r": [0.0, 0.2]}, {"seed": 4444},
+                                        warnings={0: [text, "no peak before axial_strain_max"]})
+    open_page(browser, f"{stack.url}/studies/{study_id}")
+    marks = {int(row.get_attribute("data-case-id")): row.find_elements(By.CSS_SELECTOR, ".warn")
+             for row in browser.find_elements(By.CSS_SELECTOR, "#cases tbody tr")}
+    assert sorted(marks) == sorted(ids)
+    assert not marks[ids[1]]
+    (mark,) = marks[ids[0]]
+    assert mark.is_displayed() and "⚠" in mark.text
+    assert mark.get_attribute("title") == f"{text}\nno peak before axial_strain_max"
+    assert mark.get_attribute("aria-label") == f"2 warnings: {text}; no peak before axial_strain_max"
+    assert "1 with warnings" in browser.find_element(By.ID, "cases-count").text
+    assert not js_errors(browser)
+
+
 def plots_fit(driver, what: str) -> list[str]:
     """Waits until every plot of the page fits its box (Plotly redraws a resized plot a moment
     later); the plots' ids, in page order."""

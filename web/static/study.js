@@ -178,15 +178,20 @@ function drawTable() {
     const action = ["failed", "cancelled"].includes(c.state)
       ? grainlab.el("button", { type: "button", class: "retry small", "data-case-id": String(c.id) }, "Retry") : "";
     const colour = grainlab.el("span", { class: "swatch", style: `background:${traceStyle(c).color}`, "aria-hidden": "true" });
+    // what the simulation warned about (summary.warnings), on the row where the user looks
+    const warns = (c.summary && c.summary.warnings) || [];
+    const warn = warns.length ? grainlab.el("span", { class: "warn", role: "img", title: warns.join("\n"),
+      "aria-label": `${warns.length} warning${warns.length > 1 ? "s" : ""}: ${warns.join("; ")}` }, " ⚠") : "";
     return grainlab.el("tr", { "data-case-id": String(c.id), title: c.reason || "" },
-      grainlab.el("td", {}, colour, grainlab.el("a", { href: `/cases/${c.id}` }, c.id), c.cache_hit ? grainlab.el("small", { class: "muted", title: `reused the result of case ${c.source_case_id}` }, " (cached)") : ""),
+      grainlab.el("td", {}, colour, grainlab.el("a", { href: `/cases/${c.id}` }, c.id), c.cache_hit ? grainlab.el("small", { class: "muted", title: `reused the result of case ${c.source_case_id}` }, " (cached)") : "", warn),
       ...columns.map((k) => grainlab.el("td", { class: "num" }, grainlab.fmt(c.params[k]))),
       grainlab.el("td", {}, badge),
       grainlab.el("td", { class: "nowrap" }, grainlab.el("progress", { max: "1", value: String(c.progress), "aria-label": `case ${c.id} progress` })),
       ...sums.map((k) => grainlab.el("td", { class: "num" }, c.summary[k] === undefined ? "" : grainlab.fmt(c.summary[k] * display(kind.summary[k].units).factor))),
       grainlab.el("td", {}, file), grainlab.el("td", {}, action));
   }));
-  document.getElementById("cases-count").textContent = `${S.cases.length} cases.`;
+  const warned = S.cases.filter((c) => ((c.summary && c.summary.warnings) || []).length).length;
+  document.getElementById("cases-count").textContent = `${S.cases.length} cases${warned ? `, ${warned} with warnings (⚠: hover for the text)` : ""}.`;
 }
 
 function fillSelect(sel, options, keep) {

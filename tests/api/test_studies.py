@@ -152,6 +152,9 @@ PLAIN = {"name": "x", "kind": "triaxial", "base": {"n_particles": 300}}
     ({**PLAIN, "replicates": "3"}, ["replicates"], "an integer is required"),
     ({**PLAIN, "rerun": "yes"}, ["rerun"], "valid boolean"),  # found by make fuzz
     ({**PLAIN, "rerun": 1}, ["rerun"], "valid boolean"),
+    # issue 33: 200,000 grains of 0.1 m in a 2 cm box
+    ({**PLAIN, "base": {"n_particles": 200_000, "sample_size_m": [0.02, 0.04, 0.02]}}, ["base", "sample_size_m"],
+     "holds 1.6e-05 m³; 200000 grains of mean_radius_m 0.1 m"),
 ])
 def test_empty_sweeps_strict_numbers_and_duplicates_are_422(client, auth, path, body, where, words):
     r = client.post(path, json=body, headers=auth)

@@ -76,6 +76,10 @@ class Stack:
         headers = {"Authorization": f"Bearer {token}"} if token else {}
         return httpx.Client(base_url=self.url, headers=headers, timeout=30)
 
+    def log_in(self, token: str) -> httpx.Response:
+        """The dashboard's login (POST /login, the token in the header); its cookie is in the answer."""
+        return httpx.post(f"{self.url}/login", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+
     def _spawn(self, name: str, argv: list[str]) -> subprocess.Popen:
         log = open(self.data_dir / f"{name}.log", "ab")
         proc = subprocess.Popen(argv, cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,
@@ -132,6 +136,20 @@ class Stack:
         self.start_worker()
         self.start_api()
         self.wait_healthy()
+        return self
+
+    def start_api_alone(self) -> "Stack":
+        """The API without a worker, once it answers: for tests that read and refuse, never run a case."""
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self.start_api()
+
+        def answers() -> bool:
+            try:
+                return httpx.get(f"{self.url}/openapi.json", timeout=2).status_code == 200
+            except httpx.HTTPError:
+                return False
+
+        wait_for(answers, 60, "the API answering")
         return self
 
     def wait_study(self, study_id: int, timeout: float = 600, until=("done", "failed", "cancelled")) -> dict:

@@ -2,7 +2,8 @@
 
 A study body can satisfy the published JSON schema and still break a rule JSON Schema cannot state:
 zip lists of equal lengths, the case limit, cases identical once defaults are filled, replicate
-seeds past the largest seed, a kind's cross-field rules (an impact layer's particle count).
+seeds past the largest seed, a kind's cross-field rules (an impact layer's particle count, a
+triaxial box that cannot hold its grains at their radius).
 For the two study operations the stock ``positive_data_acceptance`` is replaced by this check: a
 schema-valid body is accepted, or refused only for one of those rules, by name. Any other 422 means the schema and the validator disagree.
 """
@@ -13,6 +14,7 @@ import schemathesis
 
 STUDY_BODIES = {"POST /api/studies", "POST /api/studies/preview"}
 RULES_BEYOND_THE_SCHEMA = {"too_many_cases", "zip_lengths", "sweep_duplicate", "value_error", "replicate_seed",
+                           "box_does_not_fit",
                            "too_many_errors"}  # the count of errors past the first 50
 
 

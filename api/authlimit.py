@@ -19,21 +19,11 @@ from .middleware import send_json
 from .ratelimit import TokenBucket
 
 
-class FailureBucket(TokenBucket):
-    def wait(self, key: str) -> float:
-        """Seconds until ``key`` may fail again (0.0 when it may now), taking nothing."""
-        now = self.clock()
-        with self._lock:
-            tokens, last = self._buckets.get(key, (self.burst, now))
-        tokens = min(self.burst, tokens + (now - last) * self.rate)
-        return 0.0 if tokens >= 1.0 else (1.0 - tokens) / self.rate
-
-
 class AuthFailureLimit:
     def __init__(self, app: ASGIApp, per_min: float):
         self.app = app
         self.per_min = per_min
-        self.bucket = FailureBucket(per_min / 60.0, max(1.0, per_min)) if per_min > 0 else None
+        self.bucket = TokenBucket(per_min / 60.0, max(1.0, per_min)) if per_min > 0 else None
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or self.bucket is None or "authorization" not in Headers(scope=scope):

@@ -27,19 +27,32 @@ class TokenBucket:
         self._lock = threading.Lock()
         self.per_min = rate_per_s * 60.0
 
+    def _refilled(self, key: str, now: float) -> float:
+        """``key``'s tokens at ``now`` (under the lock)."""
+        tokens, last = self._buckets.get(key, (self.burst, now))
+        return min(self.burst, tokens + (now - last) * self.rate)
+
+    def _wait(self, tokens: float) -> float:
+        return 0.0 if tokens >= 1.0 else (1.0 - tokens) / self.rate
+
+    def wait(self, key: str) -> float:
+        """Seconds until ``key`` may take a token (0.0 when it may now), taking nothing."""
+        now = self.clock()
+        with self._lock:
+            return self._wait(self._refilled(key, now))
+
     def take(self, key: str) -> float:
         """Take one token for ``key``: 0.0 when allowed, else the seconds until one is available."""
         now = self.clock()
         with self._lock:
-            tokens, last = self._buckets.get(key, (self.burst, now))
-            tokens = min(self.burst, tokens + (now - last) * self.rate)
+            tokens = self._refilled(key, now)
             if tokens >= 1.0:
                 self._buckets[key] = (tokens - 1.0, now)
                 if len(self._buckets) > 10_000:  # forget idle callers
                     self._buckets = {k: v for k, v in self._buckets.items() if now - v[1] < 3600}
                 return 0.0
             self._buckets[key] = (tokens, now)
-            return (1.0 - tokens) / self.rate
+            return self._wait(tokens)
 
 
 def _bucket(request: Request, per_min: float) -> TokenBucket:

@@ -15,7 +15,15 @@ from pathlib import Path
 from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator
-from pydantic_core import PydanticCustomError
+from pydantic_core import InitErrorDetails, PydanticCustomError
+
+
+def error_detail(kind: str, msg: str, loc: tuple, input: Any = None) -> InitErrorDetails:
+    """One field error of type ``kind`` at ``loc``, for ValidationError.from_exception_data; braces in
+    ``msg`` (a dict or a set in a value) are not taken for template fields."""
+    return InitErrorDetails(type=PydanticCustomError(kind, msg.replace("{", "(").replace("}", ")")), loc=loc,
+                            input=input)
+
 
 SCRIPTS = Path(__file__).resolve().parent / "scripts"
 

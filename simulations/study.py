@@ -16,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from . import KINDS, get_kind
-from .base import allowed, strict_number
+from .base import allowed, error_detail, strict_number
 
 DEFAULT_MAX_CASES = 1000
 MAX_ERRORS = 50  # field errors listed in full; the rest are counted
@@ -102,8 +102,7 @@ def _canonical(value: Any) -> str:
 
 def _error(msg: str, kind: str, loc: tuple) -> ValidationError:
     """A one-error ValidationError at ``loc`` (relative to the model that raises it)."""
-    return ValidationError.from_exception_data("StudySpec", [InitErrorDetails(
-        type=PydanticCustomError(kind, msg.replace("{", "(").replace("}", ")")), loc=loc, input=None)])
+    return ValidationError.from_exception_data("StudySpec", [error_detail(kind, msg, loc)])
 
 
 class StudySpec(BaseModel):
@@ -196,8 +195,7 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
             name = err["loc"][0] if err["loc"] else None
             loc = tuple(where.get(name, ("base", *err["loc"][:1]))) + tuple(err["loc"][1:])
             msg = err["msg"].replace("{", "(").replace("}", ")")
-            errors.setdefault((loc, msg), InitErrorDetails(
-                type=PydanticCustomError(err["type"], msg), loc=loc, input=err.get("input")))
+            errors.setdefault((loc, msg), error_detail(err["type"], msg, loc, err.get("input")))
 
     try:  # base values that every sweep point overrides must be valid too
         kind.validate(spec.base)
@@ -219,8 +217,8 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
                 except ValidationError:  # only the seed differs from the valid point: it is out of range
                     msg = (f"{spec.replicates} replicates count seeds from {seed} to {seed + spec.replicates - 1}, "
                            f"past the range of seed ({allowed(kind.params_model, 'seed')})")
-                    errors.setdefault((("replicates",), "replicate_seed"), InitErrorDetails(
-                        type=PydanticCustomError("replicate_seed", msg), loc=("replicates",), input=spec.replicates))
+                    errors.setdefault((("replicates",), "replicate_seed"),
+                                      error_detail("replicate_seed", msg, ("replicates",), spec.replicates))
                     break
             # identical cases (repeated zip positions or cases, replicate seeds meeting a swept
             # seed) would run twice and give the dataset a repeated coordinate
@@ -231,9 +229,8 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
                        "each case is given once")
                 if spec.replicates > 1:
                     msg += "; replicates add the seeds seed+1, ..."
-                errors.setdefault((loc, "sweep_duplicate"), InitErrorDetails(  # once per point
-                    type=PydanticCustomError("sweep_duplicate", msg.replace("{", "(").replace("}", ")")),
-                    loc=loc, input=overrides))
+                errors.setdefault((loc, "sweep_duplicate"),  # once per point
+                                  error_detail("sweep_duplicate", msg, loc, overrides))
             cases.append(case)
     if errors:
         raise ValidationError.from_exception_data("StudySpec", list(errors.values()))

@@ -6,9 +6,8 @@ import math
 from typing import Annotated
 
 from pydantic import Field, ValidationError, model_validator
-from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from .base import CaseKind, MaterialParams, Variable, unit
+from .base import CaseKind, MaterialParams, Variable, error_detail, unit
 
 # The paper's specimen: 10,000 particles of mean radius 0.1 m in 2.9 m × 5.8 m × 2.9 m (y is axial).
 PAPER_BOX_M = (2.9, 5.8, 2.9)
@@ -89,9 +88,8 @@ class TriaxialParams(MaterialParams):
             f"({change:+.1%}), beyond the ±{RADIUS_TOLERANCE:.0%} allowed; change sample_size_m, "
             "n_particles or mean_radius_m, or leave sample_size_m out to scale the paper's box")
         # located at sample_size_m, so a sweep or the form points at the box given
-        raise ValidationError.from_exception_data(type(self).__name__, [InitErrorDetails(
-            type=PydanticCustomError("box_does_not_fit", message.replace("{", "(").replace("}", ")")),
-            loc=("sample_size_m",), input=box)])
+        raise ValidationError.from_exception_data(type(self).__name__, [
+            error_detail("box_does_not_fit", message, ("sample_size_m",), box)])
 
 
 TRIAXIAL = CaseKind(

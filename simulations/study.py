@@ -247,7 +247,8 @@ def _point_loc(spec: StudySpec, point: int) -> tuple:
 
 def _describe(spec: StudySpec, case: BaseModel) -> str:
     values = case.model_dump(mode="json")
-    return ", ".join(f"{name}={values[name]}" for name in spec.swept()) or "the base case"
+    # a swept name no case knows (a point refused for it) is not among a valid case's values
+    return ", ".join(f"{name}={values[name]}" for name in spec.swept() if name in values) or "the base case"
 
 
 def field_errors(exc: Any, kind: str | None = None) -> list[dict[str, Any]]:

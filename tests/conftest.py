@@ -110,3 +110,11 @@ def pytest_configure(config):
     from tests import budget
 
     budget.register(config)
+
+# CI runs the property tests on Hypothesis's fixed examples, so a run that lands does not depend on
+# the draw; elsewhere each run draws anew and can find what the fixed draw misses.
+from hypothesis import settings as hypothesis_settings  # noqa: E402
+
+hypothesis_settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    hypothesis_settings.load_profile("ci")

@@ -111,6 +111,9 @@ class CaseKind:
     outputs: dict[str, Variable]
     summary: dict[str, Variable]
     specimen_fields: tuple[str, ...]
+    # bumped whenever a change to the kind's script or its helpers moves a figure: part of every
+    # case and specimen hash (simulations/IDENTITY.md)
+    physics_version: int = 1
     plots: tuple[str, ...] = field(default=())
     # what else the script may record (arrays) or report (scalars), labelled when present: never
     # required, and neither in the study dataset nor in the dashboard's comparison table

@@ -78,13 +78,13 @@ class MaterialParams(BaseModel):
                                  json_schema_extra=unit("1"))
     particle_density_kg_m3: float = Field(2600.0, ge=100.0, le=20000.0,
                                           description="Grain density (the paper's 1631 kg/m³ at porosity 0.373).",
-                                          json_schema_extra=unit("kg/m³", "ρ"))
+                                          json_schema_extra=unit("kg m-3", "ρ"))
     normal_modulus_mpa: float = Field(100.0, ge=0.1, le=1e5, description="Normal local modulus.",
                                       json_schema_extra=unit("MPa", "K^n"))
     stiffness_ratio: float = Field(0.3, ge=0.0, le=1.0, description="Shear to normal modulus ratio.",
                                    json_schema_extra=unit("1", "K^s/K^n"))
     friction_angle_deg: float = Field(45.0, ge=0.0, le=89.0, description="Contact friction angle.",
-                                      json_schema_extra=unit("°", "φ"))
+                                      json_schema_extra=unit("degree", "φ"))
     beta_r: float = Field(0.2, ge=0.0, le=10.0, description="Rolling stiffness coefficient (eq. 7).",
                           json_schema_extra=unit("1", "β_r"))
     rolling_law: Literal["paper", "yade"] = Field(

@@ -45,11 +45,11 @@ class ImpactParams(MaterialParams):
                                        json_schema_extra=unit("m", "R_b"))
     impact_velocity_m_s: float = Field(20.0, gt=0.0, le=100.0,
                                        description="Vertical velocity at release (downwards).",
-                                       json_schema_extra=unit("m/s", "V_z0"))
+                                       json_schema_extra=unit("m s-1", "V_z0"))
     projectile_density_kg_m3: float = Field(
         2600.0, ge=100.0, le=20000.0,
         description="Projectile density: 2600 gives Table 2's E_k (68 kJ for R_b = 0.5 m at 10 m/s).",
-        json_schema_extra=unit("kg/m³", "ρ_b"))
+        json_schema_extra=unit("kg m-3", "ρ_b"))
     duration_s: float = Field(0.5, gt=0.0, le=10.0,
                               description="Longest simulated time after release; the run ends "
                                           "earlier when the projectile is at rest.",
@@ -126,7 +126,7 @@ IMPACT = CaseKind(
     outputs={
         "time": Variable("s", "time since the projectile's release"),
         "projectile_force_z": Variable("N", "vertical contact force on the projectile, upwards (F_boul)"),
-        "projectile_velocity_z": Variable("m/s", "vertical velocity of the projectile (V_z)"),
+        "projectile_velocity_z": Variable("m s-1", "vertical velocity of the projectile (V_z)"),
         "projectile_penetration": Variable("m", "downward displacement of the projectile since "
                                                 "first contact (Z)"),
         "bottom_force_z": Variable("N", "vertical force of the layer on the bottom, downwards (F_bot)"),
@@ -148,7 +148,7 @@ IMPACT = CaseKind(
         "impulse_balance_error_records": Variable("1", "the same from the records (trapezoid)"),
         "max_abs_energy_balance_error": Variable("1", "max |Ē|"),
         "layer_porosity": Variable("1", "porosity of the deposited layer"),
-        "layer_bulk_density": Variable("kg/m³", "bulk density of the layer (paper: 1605)"),
+        "layer_bulk_density": Variable("kg m-3", "bulk density of the layer (paper: 1605)"),
         "layer_particle_count": Variable("1", "particles in the layer"),
     },
     specimen_fields=("layer_size_m", "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3",
@@ -191,14 +191,14 @@ IMPACT = CaseKind(
         "max_layer_kinetic_energy": Variable("J", "maximum of E_k"),
         "impact_damping": Variable("1", "local damping during the impact"),
         "layer_inner_porosity": Variable("1", "porosity of the layer away from its walls"),
-        "paper_bulk_density": Variable("kg/m³", "the paper's bulk density of the layer"),
+        "paper_bulk_density": Variable("kg m-3", "the paper's bulk density of the layer"),
         "layer_depth": Variable("m", "depth of the deposited layer"),
         "layer_deposition_wall_time_s": Variable("s", "wall time of the layer's deposition"),
         "record_interval": Variable("s", "largest interval between records"),
         "time_step_s": Variable("s", "time step"),
         "impact_iterations": Variable("1", "time steps of the impact"),
         "impact_wall_time_s": Variable("s", "wall time of the impact"),
-        "particle_steps_per_s": Variable("1/s", "particles × steps per second of wall time"),
+        "particle_steps_per_s": Variable("s-1", "particles × steps per second of wall time"),
         "total_wall_time_s": Variable("s", "wall time of the run"),
     },
 )

@@ -36,3 +36,27 @@ def test_reported_values_have_declared_units(name):
     assert not arrays - set(kind.outputs) - set(kind.extras), "arrays without units"
     assert not scalars - set(kind.summary) - set(kind.extras), "scalars without units"
     assert all(v.units and v.long_name for v in kind.extras.values())
+
+
+def _declared_units():
+    """(where, units) of every unit a kind declares: its variables, scalars and parameters."""
+    for kind in KINDS.values():
+        for group in ("outputs", "summary", "extras"):
+            for name, var in getattr(kind, group).items():
+                yield f"{kind.name}.{group}.{name}", var.units
+        for name, field in kind.params_model.model_fields.items():
+            if isinstance(field.json_schema_extra, dict) and "unit" in field.json_schema_extra:
+                yield f"{kind.name}.params.{name}", field.json_schema_extra["unit"]
+
+
+def test_declared_units_are_cf_units():
+    """CF's spelling, which UDUNITS-2 reads (``kg m-3``, ``degree``, ``m s-1``; ``1`` when
+    dimensionless): ASCII, since UDUNITS also takes ``kg/m³`` or ``°`` but CF tools need not."""
+    from cfunits import Units
+
+    declared = dict(_declared_units())
+    assert len(declared) > 80
+    bad = {where: u for where, u in declared.items() if not (u.isascii() and Units(u).isvalid)}
+    assert not bad
+    assert Units(declared["triaxial.params.friction_angle_deg"]).equivalent(Units("radian"))
+    assert not Units("kg per cubic nothing").isvalid  # what UDUNITS cannot read, it says

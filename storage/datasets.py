@@ -8,14 +8,15 @@ of the study's results and cached on disk.
 from __future__ import annotations
 
 import hashlib
+import json
 from typing import Any
 
 import numpy as np
 from sqlalchemy.orm import Session
 
-from simulations import get_kind
+from simulations import CaseKind, get_kind
 
-from . import files, results
+from . import files, provenance, results
 from .models import Case, Study
 
 GRID_POINTS = 401
@@ -54,7 +55,13 @@ def _common_axis(kind_name: str, datasets: list) -> np.ndarray:
 
 
 def combine(*, study: Study, cases: list[Case]):
-    """Stack finished cases along the study's swept parameters (NaN where a point has no result)."""
+    """Stack finished cases along the study's swept parameters (NaN where a point has no result).
+
+    Beside its curves and summary, every case keeps along the same dimensions its ``case_id``,
+    ``case_hash``, the ``yade_version`` it ran on and ``case_params`` (all its parameters, JSON); the
+    global attributes say how the file was made, and give the parameters all cases share as
+    ``param_*`` (docs/datasets.md).
+    """
     import xarray as xr
 
     kind = get_kind(study.kind)
@@ -76,7 +83,12 @@ def combine(*, study: Study, cases: list[Case]):
             value = case.summary.get(name)
             data[name] = ((), float(value) if isinstance(value, (int, float)) else np.nan,
                           {"units": kind.summary[name].units, "long_name": kind.summary[name].long_name})
-        data["case_id"] = ((), case.id, {"long_name": "grainlab case id"})
+        data["case_id"] = ((), case.id, {"units": "1", "long_name": "grainlab case id"})
+        data.update({name: ((), text, {"long_name": long_name}) for name, (text, long_name) in {
+            "case_hash": (case.hash, "grainlab case hash: the identity of the case's physics"),
+            "yade_version": (str(ds.attrs.get("yade_version", provenance.UNKNOWN)), "YADE version the case ran on"),
+            "case_params": (json.dumps(case.params, sort_keys=True), "every parameter of the case (JSON)"),
+        }.items()})
         piece = xr.Dataset(data, coords={coord: (coord, axis, dict(ds[coord].attrs))})
         piece = piece.expand_dims({"case": [case.id]})
         for name in swept:
@@ -87,13 +99,54 @@ def combine(*, study: Study, cases: list[Case]):
     if len(swept) == 1 and unique:
         combined = combined.swap_dims(case=swept[0]).drop_vars("case").sortby(swept[0])
     elif swept and unique:
-        combined = combined.set_index(case=swept).unstack("case")
-    # otherwise (repeated points) the cases stay along "case", the swept values as its coordinates
-    combined.attrs.update({"kind": study.kind, "study_id": study.id, "study_name": study.name,
-                           "swept_parameters": ", ".join(swept), "n_cases": len(cases),
-                           "Conventions": "CF-1.8"})
+        # a grid point without a finished case: NaN, an empty string for the text variables
+        combined = combined.set_index(case=swept).unstack("case", fill_value={n: "" for n in TEXT_VARIABLES})
+        combined = combined.transpose(*swept, ...)  # unstack puts them last; the swept dimensions go first
+    else:  # repeated points: the cases stay along "case", the swept values as its coordinates
+        combined["case"].attrs.update({"units": "1", "long_name": "grainlab case id"})
     for name in swept:
-        field = kind.params_model.model_fields.get(name)
-        extra = (field.json_schema_extra or {}) if field else {}
-        combined[name].attrs.update({"units": extra.get("unit", "1"), "long_name": name})
+        combined[name].attrs.update(_parameter_labels(kind, name, combined[name].dtype.kind in "OUS"))
+    combined.attrs.update(_study_attrs(study=study, kind=kind, cases=cases, loaded=loaded, swept=swept))
     return combined
+
+
+TEXT_VARIABLES = ("case_hash", "yade_version", "case_params")
+
+
+def _parameter_labels(kind: CaseKind, name: str, text: bool) -> dict[str, str]:
+    """CF labels of a swept parameter's coordinate: its unit (none for a choice of words) and the
+    first sentence of its description."""
+    field = kind.params_model.model_fields.get(name)
+    extra = field.json_schema_extra if field and isinstance(field.json_schema_extra, dict) else {}
+    description = (field.description or "") if field else ""
+    labels = {"long_name": description.split(". ")[0].rstrip(".") or name}
+    if not text:
+        labels["units"] = extra.get("unit", "1")
+    return labels
+
+
+def _study_attrs(*, study: Study, kind: CaseKind, cases: list[Case], loaded: list, swept: list[str]) -> dict[str, Any]:
+    """The study dataset's global attributes: provenance, and the parameters every case shares."""
+    def shared(values: list) -> Any:
+        """The one value the cases report, else every value they report, "; "-separated."""
+        known = [v for v in values if v is not None]
+        found = sorted({str(v) for v in known})
+        return known[0] if len(found) == 1 else "; ".join(found) or provenance.UNKNOWN
+
+    physics = [ds.attrs.get("physics_version") for ds in loaded]
+    attrs = provenance.common(
+        kind=kind, title=f"{kind.title}: grainlab study {study.id} ({study.name})",
+        yade_version=shared([ds.attrs.get("yade_version") for ds in loaded]),
+        physics_version=shared([int(v) if v is not None else None for v in physics]),
+        history_line=provenance.history(
+            f"study {study.id}: {len(cases)} finished case files stacked along "
+            f"{', '.join(swept) or 'case'}, curves interpolated onto {GRID_POINTS} values of {kind.coordinate}"))
+    attrs.update({"study_id": study.id, "study_name": study.name, "swept_parameters": ", ".join(swept),
+                  "n_cases": len(cases)})
+    for name in kind.params_model.model_fields:
+        values = [c.params.get(name) for c in cases]
+        if name not in swept and all(v == values[0] for v in values):
+            attrs[f"param_{name}"] = results.attr_value(values[0])
+    if "param_seed" in attrs:
+        attrs["seed"] = int(attrs["param_seed"])
+    return attrs

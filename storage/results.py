@@ -11,15 +11,20 @@ from typing import Any
 
 import numpy as np
 
-from core import __version__
 from simulations import get_kind
 
 from . import files
+from . import provenance as provenance_attrs
 
 
 def build_case_dataset(*, kind_name: str, arrays: dict[str, np.ndarray], attrs: dict[str, Any],
                        params: dict[str, Any], case_hash: str, provenance: dict[str, Any]):
-    """Label the child's raw arrays: dimension, coordinate, units, long names, provenance."""
+    """Label the child's raw arrays: dimension, coordinate, units, long names, provenance.
+
+    ``attrs``: the child's scalars (the summary) and warnings; ``provenance``: what the worker knows of
+    the run, ``yade_version`` above all (the child's report; ``unknown`` when absent), overriding the
+    kind's ``physics_version`` when it says which one ran. The global attributes: docs/datasets.md.
+    """
     import xarray as xr
 
     kind = get_kind(kind_name)
@@ -35,27 +40,31 @@ def build_case_dataset(*, kind_name: str, arrays: dict[str, np.ndarray], attrs: 
     for name, values in arrays.items():  # extra raw arrays the script chose to record
         if name not in kind.outputs and np.ndim(values) == 1 and len(values) == len(arrays[coord]):
             extra = kind.extras.get(name)
+            # an array the kind does not declare has no unit to give (tests/simulations/test_declared_units.py
+            # keeps every array the scripts record declared)
             labels = {"units": extra.units, "long_name": extra.long_name} if extra else {"long_name": name}
             data_vars[name] = (kind.dimension, np.asarray(values, dtype="float64"), labels)
     cvar = kind.outputs[coord]
     ds = xr.Dataset(data_vars, coords={coord: (kind.dimension, np.asarray(arrays[coord], dtype="float64"),
                                                 {"units": cvar.units, "long_name": cvar.long_name})})
+    known = {"yade_version": provenance.get("yade_version") or provenance_attrs.UNKNOWN,
+             "physics_version": provenance.get("physics_version", kind.physics_version)}
     ds.attrs.update(_netcdf_attrs(attrs))
-    ds.attrs.update({f"param_{k}": _attr_value(v) for k, v in params.items()})
+    ds.attrs.update({f"param_{k}": attr_value(v) for k, v in params.items()})
     ds.attrs.update({
-        "kind": kind_name,
+        **provenance_attrs.common(
+            kind=kind, title=f"{kind.title}: grainlab case {case_hash}", **known,
+            history_line=provenance_attrs.history(f"case {case_hash} labelled from YADE's raw outputs")),
         "case_hash": case_hash,
         "case_params": json.dumps(params, sort_keys=True),
-        "grainlab_version": __version__,
-        "script_hash": kind.script_version(),
         "seed": int(params.get("seed", 0)),
-        "Conventions": "CF-1.8",
-        **_netcdf_attrs(provenance),
+        **_netcdf_attrs({k: v for k, v in provenance.items() if k not in known}),
     })
     return ds
 
 
-def _attr_value(value: Any):
+def attr_value(value: Any):
+    """A value as a netCDF attribute takes it: a flag as 0/1, nothing as "", a list as an array."""
     if isinstance(value, bool):
         return int(value)
     if value is None:
@@ -75,13 +84,16 @@ def _netcdf_attrs(attrs: dict[str, Any]) -> dict[str, Any]:
         elif isinstance(value, (list, tuple)) and not value:
             out[key] = ""
         else:
-            out[key] = _attr_value(value)
+            out[key] = attr_value(value)
     return out
 
 
 def write_dataset(relative: str, ds) -> str:
     """Write ``ds`` as netCDF4 atomically; returns its sha256."""
-    encoding = {name: {"zlib": True, "complevel": 3} for name in ds.data_vars}
+    encoding: dict[str, dict[str, Any]] = {name: {"zlib": True, "complevel": 3} for name in ds.data_vars}
+    for name, var in ds.variables.items():
+        if var.dtype.kind in "OU":  # strings as CF character arrays: CF checkers refuse netCDF4's vlen strings
+            encoding.setdefault(name, {})["dtype"] = "S1"
     return files.atomic_write(relative, lambda tmp: ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding))
 
 

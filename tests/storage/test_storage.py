@@ -12,6 +12,7 @@ from storage import files, results
 from storage import specimens as specimen_store
 from storage.db import session_scope
 from storage.studies import case_counts, create_study, list_studies
+from tests.cf import assert_case_file, cf_problems, units_problems
 
 
 def _study(session, beta=(0.0, 0.2), rerun=False):
@@ -143,8 +144,10 @@ def test_netcdf_round_trip_keeps_units_and_provenance(settings_env):
     for name, var in {**TRIAXIAL.outputs, "time": TRIAXIAL.extras["time"]}.items():
         assert back[name].attrs["units"] == var.units and back[name].attrs["long_name"]
     np.testing.assert_allclose(back["deviatoric_stress"].values, ds["deviatoric_stress"].values)
-    for key in ("case_hash", "yade_version", "script_hash", "grainlab_version", "seed", "param_beta_r"):
-        assert key in back.attrs
+    params = TRIAXIAL.validate({"n_particles": 300}).model_dump(mode="json")
+    assert_case_file(back, TRIAXIAL, case_hash="h", params=params, yade=False)
+    assert back.attrs["yade_version"] == "test" and back.attrs["peak_deviatoric_stress"] == 2.0
+    assert cf_problems(files.resolve("results/t.nc")) == [] and units_problems(back) == []
 
 
 def test_refused_write_leaves_no_partial_file(settings_env):

@@ -245,7 +245,7 @@ def test_submit_watch_compare_and_open_a_case(browser, stack, tmp_path):
     assert browser.find_element(By.ID, "case-state").text == "done"
     assert "confining_pressure_kpa" in browser.find_element(By.ID, "case-params").text
     provenance = browser.find_element(By.ID, "case-provenance").text
-    assert "case_hash" in provenance and "script_hash" in provenance
+    assert "case_hash" in provenance and "physics_version" in provenance and "yade_version" in provenance
     attempts = browser.find_elements(By.CSS_SELECTOR, "#case-attempts tbody tr")
     assert attempts and "done" in attempts[-1].text
     assert browser.find_element(By.ID, "case-specimen").text.strip()

@@ -19,8 +19,10 @@ def grainlab_version() -> str:
     checkout, a checkout git refuses: the plain release)."""
     if not (ROOT / ".git").exists():  # a directory, or a file in a worktree
         return __version__
-    # the checkout this file is in, whatever repository a caller's GIT_DIR or GIT_WORK_TREE names
+    # the checkout this file is in, whatever repository a caller's GIT_DIR names, and never one around
+    # it (a broken .git would otherwise let git find an enclosing repository)
     env = {k: v for k, v in os.environ.items() if not k.startswith("GIT_")}
+    env["GIT_CEILING_DIRECTORIES"] = str(ROOT.parent)
     try:
         described = subprocess.run(
             # --exclude=*: no tag is taken as a base, so the output is the commit (and -dirty)

@@ -54,6 +54,14 @@ def _common_axis(kind_name: str, datasets: list) -> np.ndarray:
     return np.linspace(0.0, top, GRID_POINTS)
 
 
+# what the study dataset keeps of each case as text, beside its curves and summary: long names
+TEXT_VARIABLES = {
+    "case_hash": "grainlab case hash: the identity of the case's physics",
+    "yade_version": "YADE version the case ran on",
+    "case_params": "every parameter of the case (JSON)",
+}
+
+
 def combine(*, study: Study, cases: list[Case]):
     """Stack finished cases along the study's swept parameters (NaN where a point has no result).
 
@@ -84,11 +92,9 @@ def combine(*, study: Study, cases: list[Case]):
             data[name] = ((), float(value) if isinstance(value, (int, float)) else np.nan,
                           {"units": kind.summary[name].units, "long_name": kind.summary[name].long_name})
         data["case_id"] = ((), case.id, {"units": "1", "long_name": "grainlab case id"})
-        data.update({name: ((), text, {"long_name": long_name}) for name, (text, long_name) in {
-            "case_hash": (case.hash, "grainlab case hash: the identity of the case's physics"),
-            "yade_version": (str(ds.attrs.get("yade_version", provenance.UNKNOWN)), "YADE version the case ran on"),
-            "case_params": (json.dumps(case.params, sort_keys=True), "every parameter of the case (JSON)"),
-        }.items()})
+        texts = {"case_hash": case.hash, "yade_version": str(ds.attrs.get("yade_version", provenance.UNKNOWN)),
+                 "case_params": json.dumps(case.params, sort_keys=True)}
+        data.update({name: ((), text, {"long_name": TEXT_VARIABLES[name]}) for name, text in texts.items()})
         piece = xr.Dataset(data, coords={coord: (coord, axis, dict(ds[coord].attrs))})
         piece = piece.expand_dims({"case": [case.id]})
         for name in swept:
@@ -108,9 +114,6 @@ def combine(*, study: Study, cases: list[Case]):
         combined[name].attrs.update(_parameter_labels(kind, name, combined[name].dtype.kind in "OUS"))
     combined.attrs.update(_study_attrs(study=study, kind=kind, cases=cases, loaded=loaded, swept=swept))
     return combined
-
-
-TEXT_VARIABLES = ("case_hash", "yade_version", "case_params")
 
 
 def _parameter_labels(kind: CaseKind, name: str, text: bool) -> dict[str, str]:

@@ -89,9 +89,12 @@ def validate_spec(data: dict[str, Any], *, max_cases: int) -> tuple[StudySpec, l
     return spec, expand(spec, max_cases=max_cases)
 
 
-def store_study(*, session: Session, spec: StudySpec, cases: list) -> Study:
+def store_study(*, session: Session, spec: StudySpec, cases: list, yade_version: str | None = None) -> Study:
+    """Store the study, its cases hashed with ``yade_version`` (left out: the fleet's, see
+    simulations/IDENTITY.md)."""
     return create_study(session=session, spec=spec.model_dump(mode="json"), kind_name=spec.kind,
-                        swept=spec.swept(), cases=cases, rerun=spec.rerun, priority=spec.priority)
+                        swept=spec.swept(), cases=cases, rerun=spec.rerun, priority=spec.priority,
+                        yade_version=yade_version or expected_yade_version())
 
 
 __all__ = ["SAFE_LOADER", "BadSpec", "ValidationError", "parse_body", "store_study", "validate_spec"]

@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal, get_args
 
@@ -123,35 +122,21 @@ class CaseKind:
     def script_path(self) -> Path:
         return SCRIPTS / self.script
 
-    def script_version(self) -> str:
-        """Hash of the YADE script and its shared helpers: part of every case hash."""
-        paths = tuple(sorted({self.script_path, SCRIPTS / "yade_common.py"}))
-        return _files_hash(paths, tuple(p.stat().st_mtime_ns if p.exists() else 0 for p in paths))
-
     def validate(self, params: dict[str, Any]) -> BaseModel:
         return self.params_model.model_validate(params)
 
-    def case_hash(self, params: BaseModel) -> str:
-        """Canonical identity: the same physics gives the same hash however it was spelled."""
+    def case_hash(self, params: BaseModel, *, yade_version: str) -> str:
+        """Canonical identity of a case: its kind, validated parameters (however they were spelled),
+        the kind's physics version and the YADE version that runs it (simulations/IDENTITY.md)."""
         return canonical_hash({"kind": self.name, "params": params.model_dump(mode="json"),
-                               "script": self.script_version()})
+                               "physics_version": self.physics_version, "yade_version": yade_version})
 
-    def specimen_hash(self, params: BaseModel) -> str:
+    def specimen_hash(self, params: BaseModel, *, yade_version: str) -> str:
         """Identity of the prepared specimen (or layer) this case starts from."""
         values = params.model_dump(mode="json")
         prep = {name: values[name] for name in self.specimen_fields}
-        return canonical_hash({"kind": self.name, "specimen": prep, "script": self.script_version()})
-
-
-@lru_cache(maxsize=64)
-def _files_hash(paths: tuple[Path, ...], _mtimes: tuple[int, ...]) -> str:
-    """sha256 of files' names and bytes (cached while their modification times stay the same)."""
-    digest = hashlib.sha256()
-    for path in paths:
-        if path.exists():
-            digest.update(path.name.encode())
-            digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
+        return canonical_hash({"kind": self.name, "specimen": prep, "physics_version": self.physics_version,
+                               "yade_version": yade_version})
 
 
 def canonical_hash(obj: Any) -> str:

@@ -47,7 +47,6 @@ def build_case_dataset(*, kind_name: str, arrays: dict[str, np.ndarray], attrs: 
         "case_hash": case_hash,
         "case_params": json.dumps(params, sort_keys=True),
         "grainlab_version": __version__,
-        "script_hash": kind.script_version(),
         "seed": int(params.get("seed", 0)),
         "Conventions": "CF-1.8",
         **_netcdf_attrs(provenance),

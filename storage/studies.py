@@ -18,19 +18,20 @@ class NotFound(LookupError):
 
 
 def create_study(*, session: Session, spec: dict[str, Any], kind_name: str, swept: list[str],
-                 cases: list[BaseModel], rerun: bool = False, priority: int = 0) -> Study:
-    """Store a study and its cases. A case whose identical twin is done is finished at once (cache hit)."""
+                 cases: list[BaseModel], yade_version: str, rerun: bool = False, priority: int = 0) -> Study:
+    """Store a study and its cases, hashed with the YADE version expected to run them. A case whose
+    identical twin is done is finished at once (cache hit)."""
     kind = get_kind(kind_name)
     study = Study(name=spec["name"], kind=kind_name, spec=spec, swept=swept, priority=priority)
     session.add(study)
-    hashes = [kind.case_hash(p) for p in cases]
+    hashes = [kind.case_hash(p, yade_version=yade_version) for p in cases]
     twins: dict[str, Case] = {}
     if not rerun:
         rows = session.scalars(select(Case).where(Case.hash.in_(set(hashes)), Case.state == "done",
                                                   Case.cache_hit.is_(False)).order_by(Case.id))
         for row in rows:
             twins.setdefault(row.hash, row)
-    specimen_ids = [kind.specimen_hash(p) for p in cases]
+    specimen_ids = [kind.specimen_hash(p, yade_version=yade_version) for p in cases]
     specimens = {sp.id: sp for sp in session.scalars(select(Specimen).where(Specimen.id.in_(set(specimen_ids))))}
     for params, case_hash, specimen_id in zip(cases, hashes, specimen_ids):
         values = params.model_dump(mode="json")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 from pydantic import ValidationError
 
@@ -65,15 +67,16 @@ def test_hash_ignores_spelling_and_explicit_defaults():
     a = TRIAXIAL.validate({"n_particles": 2000, "beta_r": 0})
     b = TRIAXIAL.validate({"n_particles": 2000.0, "beta_r": 0.0, "friction_angle_deg": 45, "rolling_law": "paper"})
     c = TRIAXIAL.validate({"n_particles": 2000, "beta_r": 1e-1})
-    assert TRIAXIAL.case_hash(a) == TRIAXIAL.case_hash(b) != TRIAXIAL.case_hash(c)
+    h = functools.partial(TRIAXIAL.case_hash, yade_version="2023.02a")
+    assert h(a) == h(b) != h(c)
 
 
 def test_specimen_is_shared_by_cases_that_differ_only_after_preparation():
     base = {"n_particles": 2000}
     p = [TRIAXIAL.validate({**base, "beta_r": b, "confining_pressure_kpa": s})
          for b in (0, 0.2) for s in (99, 200, 300)]
-    assert len({TRIAXIAL.specimen_hash(x) for x in p}) == 3
-    assert len({TRIAXIAL.case_hash(x) for x in p}) == 6
+    assert len({TRIAXIAL.specimen_hash(x, yade_version="2023.02a") for x in p}) == 3
+    assert len({TRIAXIAL.case_hash(x, yade_version="2023.02a") for x in p}) == 6
 
 
 def test_base_values_overridden_by_the_sweep_are_still_checked():

@@ -18,7 +18,7 @@ def _study(session, beta=(0.0, 0.2), rerun=False):
     spec = StudySpec.model_validate({"name": "s", "kind": "triaxial", "base": {"n_particles": 300},
                                      "sweep": {"grid": {"beta_r": list(beta)}}, "rerun": rerun})
     return create_study(session=session, spec=spec.model_dump(mode="json"), kind_name="triaxial",
-                        swept=spec.swept(), cases=expand(spec), rerun=rerun)
+                        swept=spec.swept(), cases=expand(spec), rerun=rerun, yade_version="2023.02a")
 
 
 def _finish_done(session, case_id):

@@ -42,7 +42,7 @@ def test_a_grid_with_a_word_swept_and_a_point_unfinished_is_cf_clean(settings_en
                                      "sweep": {"grid": {"beta_r": [0.0, 0.2], "rolling_law": ["paper", "yade"]}}})
     with session_scope() as s:
         study = create_study(session=s, spec=spec.model_dump(mode="json"), kind_name="triaxial",
-                             swept=spec.swept(), cases=expand(spec), rerun=False)
+                             swept=spec.swept(), cases=expand(spec), rerun=False, yade_version="2023.02a")
         unfinished = study.cases[-1]
         for case in study.cases[:-1]:
             _finish_with_file(s, case)
@@ -83,7 +83,7 @@ def test_cases_of_two_yade_versions_are_told_apart(settings_env):
                                      "sweep": {"grid": {"beta_r": [0.0, 0.2]}}})
     with session_scope() as s:
         study = create_study(session=s, spec=spec.model_dump(mode="json"), kind_name="triaxial",
-                             swept=spec.swept(), cases=expand(spec), rerun=False)
+                             swept=spec.swept(), cases=expand(spec), rerun=False, yade_version="2023.02a")
         for case in study.cases:
             _finish_with_file(s, case)
         first = study.cases[0]

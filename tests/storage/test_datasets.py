@@ -98,3 +98,21 @@ def test_cases_of_two_yade_versions_are_told_apart(settings_env):
         assert ds.attrs["yade_version"] == "2023.02a; 2025.1"
         assert ds["yade_version"].sel(beta_r=0.0).item() == "2025.1"
         assert ds["yade_version"].sel(beta_r=0.2).item() == "2023.02a"
+
+
+def test_replicates_stack_along_their_seeds(settings_env):
+    """Replicates differ by their seed only: it is their dimension, and no global seed is claimed."""
+    spec = StudySpec.model_validate({"name": "cf-replicates", "kind": "triaxial", "base": BASE, "replicates": 2})
+    with session_scope() as s:
+        study = create_study(session=s, spec=spec.model_dump(mode="json"), kind_name="triaxial",
+                             swept=spec.swept(), cases=expand(spec), rerun=False, yade_version="2023.02a")
+        for case in study.cases:
+            _finish_with_file(s, case)
+        relative = datasets.study_dataset(session=s, study=study)
+    assert cf_problems(files.resolve(relative)) == []
+    with xr.open_dataset(files.resolve(relative)) as ds:
+        assert ds["deviatoric_stress"].dims == ("seed", "axial_strain")
+        assert ds["seed"].values.tolist() == [BASE["seed"], BASE["seed"] + 1]
+        assert ds["seed"].attrs == {"long_name": "Random seed of the particle generation", "units": "1"}
+        assert "seed" not in ds.attrs and "param_seed" not in ds.attrs
+        assert ds.attrs["param_n_particles"] == BASE["n_particles"] and units_problems(ds) == []

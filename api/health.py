@@ -1,21 +1,15 @@
-"""Is the database up, does the broker answer, is any worker alive?"""
+"""Is the database up, does the broker answer, is any worker alive (and which YADE does each run)?"""
 
 from __future__ import annotations
 
 import redis
 from sqlalchemy import text
 
+from core import fleet
 from core.config import get_settings
 from storage.db import get_engine
 
-from .schemas import Health
-
-WORKER_KEY = "grainlab:worker:"
-
-
-def worker_key(queue: str, name: str) -> str:
-    """The beacon a worker of this queue keeps alive: deployments sharing a Redis have their own."""
-    return f"{WORKER_KEY}{queue}:{name}"
+from .schemas import Health, WorkerHealth
 
 
 def check_health() -> Health:
@@ -26,16 +20,19 @@ def check_health() -> Health:
         database = "ok"
     except Exception as exc:  # noqa: BLE001 - any failure means down; say which
         database = f"down: {type(exc).__name__}"
-    workers: list[str] = []
+    beacons: list[fleet.WorkerBeacon] = []
+    yade_version = None
     client = redis.Redis.from_url(settings.redis_url, socket_timeout=2, socket_connect_timeout=2)
     try:
         client.ping()
         broker = "ok"
-        prefix = worker_key(settings.queue, "")
-        workers = sorted(k.decode()[len(prefix):] for k in client.scan_iter(f"{prefix}*", count=100))
+        beacons = fleet.live_workers(client, settings.queue)
+        yade_version = fleet.fleet_yade_version(client, settings.queue)
     except redis.RedisError as exc:
         broker = f"down: {type(exc).__name__}"
     finally:
         client.close()
-    return Health(ok=database == "ok" and broker == "ok" and bool(workers),
-                  database=database, broker=broker, workers=workers)
+    return Health(ok=database == "ok" and broker == "ok" and bool(beacons),
+                  database=database, broker=broker, workers=[b.name for b in beacons],
+                  worker_details=[WorkerHealth(name=b.name, yade_version=b.yade_version) for b in beacons],
+                  yade_version=yade_version)

@@ -92,11 +92,20 @@ class CasePage(Page):
     items: list[CasePublic]
 
 
+class WorkerHealth(BaseModel):
+    name: str = Field(description="host:pid of a live worker")
+    yade_version: str | None = Field(description="the YADE version it runs its cases with; null if unknown")
+
+
 class Health(BaseModel):
     ok: bool
     database: str
     broker: str
-    workers: list[str]
+    workers: list[str] = Field(description="the live workers' names")
+    worker_details: list[WorkerHealth] = Field(default_factory=list, description="each live worker, by name")
+    yade_version: str | None = Field(None, description=(
+        "the YADE version new cases are hashed with: the live workers' most common, else the last one "
+        "any worker reported; null when none ever did"))
 
 
 class CancelResult(BaseModel):

@@ -26,6 +26,9 @@ class Settings(BaseSettings):
     read_token: str = Field("", description="When set, reads need this token (or the write token) too.")
     environment: str = Field("development", description="'production' refuses the default token.")
     yade_command: str = Field("yade", description="The YADE launcher run in the child process.")
+    yade_version: str = Field("", max_length=100, description=(
+        "The YADE version this worker reports (its beacon, /api/health, the results it files); empty "
+        "means the one the launcher prints (yade_command --version)."))
     yade_threads: int = Field(1, ge=1, le=64, description="OpenMP threads per YADE child.")
     prepare_threads: int | None = Field(None, ge=1, le=64, description=(
         "OpenMP threads of a specimen or layer preparation; unset means yade_threads. A study's cases "

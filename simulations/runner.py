@@ -2,7 +2,9 @@
 
 The child reads ``job.json`` (parameters come only through this data file, never
 through a command line or code) and writes ``result.npz`` + ``result.json`` (or
-``specimen.json`` when preparing) into its output folder.
+``specimen.json`` when preparing) into its output folder. This module is the service's
+only reader and writer of those files: the worker, the benchmarks and the tests go
+through write_job, parse_progress, read_result and read_specimen_info.
 """
 
 from __future__ import annotations
@@ -12,14 +14,20 @@ import functools
 import json
 import logging
 import os
+import re
+import subprocess
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydantic import BaseModel
 
 from .base import CaseKind
 
 PROGRESS_PREFIX = "GRAINLAB_PROGRESS "
+JOB_FILE = "job.json"
+RESULT_ARRAYS, RESULT_META = "result.npz", "result.json"  # a run's arrays and its scalars, warnings, version
+SPECIMEN_META = "specimen.json"  # what a preparation says of the specimen or layer it wrote
 
 
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
@@ -31,7 +39,7 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     job = {"kind": kind.name, "params": values, "mode": mode,
            "specimen_path": str(specimen_path), "output_dir": str(output_dir)}
     output_dir.mkdir(parents=True, exist_ok=True)
-    path = output_dir / "job.json"
+    path = output_dir / JOB_FILE
     path.write_text(json.dumps(job, indent=1))
     return path
 
@@ -90,3 +98,48 @@ def parse_progress(line: str) -> dict[str, Any] | None:
     except ValueError:
         return None
     return record if isinstance(record, dict) else None
+
+
+def read_result(out_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays (result.npz) and the record (result.json) a run's child left in ``out_dir``.
+    OSError when one is missing, ValueError when one is not what the child writes."""
+    with np.load(out_dir / RESULT_ARRAYS) as npz:
+        arrays = {name: npz[name] for name in npz.files}
+    meta = json.loads((out_dir / RESULT_META).read_text())
+    if not isinstance(meta, dict):
+        raise ValueError(f"{RESULT_META} holds {type(meta).__name__}, not an object")
+    return arrays, meta
+
+
+def read_specimen_info(out_dir: Path) -> dict[str, Any]:
+    """What a preparation's child said of its specimen (specimen.json); {} when it wrote nothing readable."""
+    try:
+        info = json.loads((out_dir / SPECIMEN_META).read_text())
+    except (OSError, ValueError):
+        return {}
+    return info if isinstance(info, dict) else {}
+
+
+_VERSION_LINE = re.compile(r"^Yade version:\s*(\S+)", re.MULTILINE)
+
+
+@functools.lru_cache(maxsize=None)
+def launcher_yade_version(launcher: str = "yade", override: str = "") -> str | None:
+    """The YADE version of ``launcher`` as its children report it (``yade.config.version``), asked once
+    per launcher from ``yade --version`` (Debian's prints ``Yade version: 2023.02a``). ``override``,
+    when set, is returned instead (the GRAINLAB_YADE_VERSION setting). None when the launcher does not
+    answer with a version."""
+    if override:
+        return override
+    try:
+        proc = subprocess.run([launcher, "--version"], capture_output=True, text=True, timeout=120,
+                              stdin=subprocess.DEVNULL, env=child_env(1, "system"))
+    except (OSError, subprocess.SubprocessError) as exc:
+        logging.getLogger("grainlab").warning("cannot ask %s for its YADE version: %s", launcher, exc)
+        return None
+    found = _VERSION_LINE.search(proc.stdout + "\n" + proc.stderr)
+    if found is None:
+        logging.getLogger("grainlab").warning("%s --version printed no YADE version (exit code %s)",
+                                              launcher, proc.returncode)
+        return None
+    return found.group(1)

@@ -6,7 +6,6 @@ import json
 import math
 import threading
 from collections import OrderedDict
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -91,15 +90,6 @@ def open_dataset(relative: str):
 
     with xr.open_dataset(files.resolve(relative), engine="netcdf4") as ds:
         return ds.load()
-
-
-def read_child_outputs(out_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The raw arrays and JSON the YADE child left in ``out_dir``."""
-    with np.load(out_dir / "result.npz") as npz:
-        arrays = {name: npz[name] for name in npz.files}
-    meta = json.loads((out_dir / "result.json").read_text())
-    return arrays, meta
-
 
 
 _CURVES: OrderedDict[tuple, dict[str, Any]] = OrderedDict()

@@ -1,19 +1,19 @@
-"""The Celery application, built from the shared settings."""
+"""The Celery application, built from the shared settings: configuration only.
+
+The tasks (workers/tasks.py) and the worker's lifecycle (workers/lifecycle.py: database
+connections of a pool process, beacon, sweeper) are modules the worker imports by name
+(``include``); producers enqueue through workers/dispatch.py, by task name.
+"""
 
 from __future__ import annotations
 
-import logging
-import threading
-
-import redis
 from celery import Celery
-from celery.signals import worker_process_init, worker_ready, worker_shutdown
 
 from core.config import get_settings
 
 settings = get_settings()
 
-app = Celery("grainlab", broker=settings.redis_url, include=["workers.tasks"])
+app = Celery("grainlab", broker=settings.redis_url, include=["workers.tasks", "workers.lifecycle"])
 app.conf.update(
     task_acks_late=True,                 # a message is acknowledged only after its case finished ...
     task_reject_on_worker_lost=True,     # ... and requeued when the worker process dies
@@ -31,65 +31,3 @@ app.conf.update(
     },
     worker_send_task_events=False,
 )
-
-
-@worker_process_init.connect
-def _fresh_connections(**_: object) -> None:
-    """A forked pool process opens its own database connections."""
-    from storage.db import reset_engine
-
-    reset_engine()
-
-
-BEACON_BEATS = 3  # a worker's beacon outlives this many missed beats, then /api/health drops it
-_stopping = threading.Event()
-_beacon_lock = threading.Lock()
-
-
-def _beacon_key() -> str:
-    from api.health import worker_key
-
-    from .execute import worker_name
-
-    return worker_key(settings.queue, worker_name())
-
-
-@worker_ready.connect
-def _start_sweeper(**_: object) -> None:
-    """The main worker process beats (its beacon for /api/health) and sweeps every other beat, even while
-    its pool runs a long case."""
-    from .execute import sweep
-
-    key = _beacon_key()
-
-    def loop() -> None:
-        beacon = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
-        beats = 0
-        while not _stopping.is_set():
-            try:
-                with _beacon_lock:
-                    if _stopping.is_set():
-                        break
-                    beacon.set(key, "alive", px=int(settings.heartbeat_s * BEACON_BEATS * 1000))
-                if beats % 2 == 0:
-                    sweep()
-            except Exception:  # noqa: BLE001 - a sweep failing must not stop the next one
-                logging.getLogger("grainlab.sweeper").exception("sweep failed")
-            beats += 1
-            _stopping.wait(settings.heartbeat_s)
-
-    threading.Thread(target=loop, name="grainlab-sweeper", daemon=True).start()
-
-
-@worker_shutdown.connect
-def _drop_beacon(**_: object) -> None:
-    """A worker that stops leaves /api/health at once, not when its beacon expires."""
-    with _beacon_lock:
-        _stopping.set()
-        client = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
-        try:
-            client.delete(_beacon_key())
-        except redis.RedisError:
-            pass
-        finally:
-            client.close()

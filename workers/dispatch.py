@@ -1,11 +1,28 @@
-"""Putting work on the queue, always after the database commit (the database is the record)."""
+"""Putting work on the queue, always after the database commit (the database is the record).
+
+Every producer (the API, the sweeper, a finished preparation) enqueues here, by task name
+(Celery's ``send_task``): nothing that enqueues imports the tasks themselves.
+"""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable
 
+import redis
+from kombu.exceptions import OperationalError
+
+from core.config import get_settings
 from storage import cases as case_store
 from storage.db import session_scope
+
+from .app import app
+
+RUN_CASE = "grainlab.run_case"
+PREPARE_SPECIMEN = "grainlab.prepare_specimen"
+SWEEP = "grainlab.sweep"
+
+log = logging.getLogger("grainlab.dispatch")
 
 
 def broker_priority(priority: int) -> int:
@@ -13,25 +30,21 @@ def broker_priority(priority: int) -> int:
     return 9 - max(0, min(9, int(priority)))
 
 
-def _send(task, items: Iterable[tuple[object, int]]) -> None:
-    """Publish ``task(arg)`` for each (arg, priority) over one broker connection."""
-    from .app import app
-
+def _send(task_name: str, items: Iterable[tuple[object, int]]) -> None:
+    """Publish the task ``task_name(arg)`` for each (arg, priority) over one broker connection."""
     with app.producer_or_acquire() as producer:
         for arg, priority in items:
-            task.apply_async((arg,), priority=broker_priority(priority), producer=producer)
+            app.send_task(task_name, (arg,), priority=broker_priority(priority), producer=producer)
 
 
 def send_cases(items: Iterable[tuple[int, int]]) -> None:
-    from .tasks import run_case
-
-    _send(run_case, items)
+    """Run each (case id, priority)."""
+    _send(RUN_CASE, items)
 
 
 def send_specimen(specimen_id: str, priority: int = 0) -> None:
-    from .tasks import prepare_specimen
-
-    _send(prepare_specimen, [(specimen_id, priority)])
+    """Prepare this specimen (then its waiting cases are sent)."""
+    _send(PREPARE_SPECIMEN, [(specimen_id, priority)])
 
 
 def dispatch_queued(case_ids: set[int] | None = None) -> int:
@@ -44,9 +57,7 @@ def dispatch_queued(case_ids: set[int] | None = None) -> int:
                 runnable.append((case_id, priority))
             elif specimen_state == "pending":
                 to_prepare[specimen_id] = max(priority, to_prepare.get(specimen_id, 0))
-    from .tasks import prepare_specimen
-
-    _send(prepare_specimen, to_prepare.items())
+    _send(PREPARE_SPECIMEN, to_prepare.items())
     send_cases(runnable)
     return len(runnable) + len(to_prepare)
 
@@ -54,28 +65,17 @@ def dispatch_queued(case_ids: set[int] | None = None) -> int:
 def dispatch_or_defer(case_ids: set[int] | None = None) -> bool:
     """dispatch_queued, but a broker that is down is not the caller's failure: what was committed stays
     queued in the database and the workers' sweeper sends it once the broker is back. False if deferred."""
-    import logging
-
-    import redis
-    from kombu.exceptions import OperationalError
-
     try:
         dispatch_queued(case_ids)
         return True
     except (OperationalError, redis.RedisError, OSError) as exc:
-        logging.getLogger("grainlab.dispatch").warning("broker unavailable, %s case(s) left for the sweeper: %s",
-                                                       len(case_ids) if case_ids else "all", exc)
+        log.warning("broker unavailable, %s case(s) left for the sweeper: %s",
+                    len(case_ids) if case_ids else "all", exc)
         return False
 
 
 def broker_is_idle() -> bool:
     """True when no message waits in any priority level of the queue (so queued cases were lost)."""
-    import redis
-
-    from core.config import get_settings
-
-    from .app import app
-
     queue = app.conf.task_default_queue
     client = redis.Redis.from_url(get_settings().redis_url, socket_timeout=5)
     try:

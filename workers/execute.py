@@ -1,4 +1,4 @@
-"""What the tasks do: prepare a specimen, run a case, sweep up after lost workers.
+"""What the tasks do: prepare a specimen, run a case.
 
 Each function takes an id, re-reads state from the database and returns early
 when there is nothing (left) to do, so a redelivered message is harmless.
@@ -10,15 +10,17 @@ import functools
 import logging
 import os
 import shutil
-import socket
+import subprocess
 import time
 from pathlib import Path
 from typing import Any
 
 from core import redact
 from core.config import get_settings
+from core.fleet import worker_name
 from simulations import get_kind
-from simulations.runner import child_env, command, write_job
+from simulations.runner import (child_env, command, launcher_yade_version, read_result, read_specimen_info,
+                                write_job)
 from storage import cases as case_store
 from storage import files, results
 from storage import specimens as specimen_store
@@ -31,8 +33,11 @@ from .child import ChildOutcome, run_child
 log = logging.getLogger("grainlab.worker")
 
 
-def worker_name() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
+def worker_yade_version() -> str | None:
+    """The YADE version this worker runs its children with (GRAINLAB_YADE_VERSION, else asked of the
+    launcher once per process); None when the launcher does not say."""
+    settings = get_settings()
+    return launcher_yade_version(settings.yade_command, settings.yade_version)
 
 
 def child_threads(settings, mode: str) -> int:
@@ -66,8 +71,6 @@ def isolation_prefix() -> tuple[str, ...]:
     """
     if os.environ.get("GRAINLAB_CHILD_NETNS", "1") == "0":
         return ()
-    import subprocess
-
     for prefix in (("unshare", "--net", "--"), ("unshare", "--user", "--map-root-user", "--net", "--")):
         try:
             if subprocess.run([*prefix, "true"], capture_output=True, timeout=10).returncode == 0:
@@ -145,12 +148,16 @@ def run_case(case_id: int) -> None:
 def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, params: dict[str, Any],
                   case_hash: str, out_dir: Path) -> None:
     try:
-        arrays, meta = results.read_child_outputs(out_dir)
+        arrays, meta = read_result(out_dir)
         attrs = dict(meta.get("attrs", {}))
         attrs["warnings"] = list(meta.get("warnings", []))
+        # the version that ran: the one this worker reports (its launcher's, so its child's, unless
+        # GRAINLAB_YADE_VERSION overrides it), else the child's own word
+        ran_with = worker_yade_version() or meta.get("yade_version") or "unknown"
+        # Here a case hashed with another YADE version than ran_with is to be re-filed under the hash of
+        # what ran (issue 28, the mixed-fleet rule): case_hash is the one it was submitted with.
         ds = results.build_case_dataset(kind_name=kind_name, arrays=arrays, attrs=attrs, params=params,
-                                        case_hash=case_hash,
-                                        provenance={"yade_version": meta.get("yade_version", "unknown")})
+                                        case_hash=case_hash, provenance={"yade_version": ran_with})
         relative = files.case_result_path(case_id, number)
         checksum = results.write_dataset(relative, ds)
     except files.WriteRefused as exc:
@@ -247,7 +254,7 @@ def prepare_specimen(specimen_id: str) -> None:
         relative = files.specimen_path(specimen_id)
         try:
             checksum = files.atomic_write(relative, lambda tmp: shutil.copyfile(target, tmp))
-            info = _read_json(out_dir / "specimen.json")
+            info = read_specimen_info(out_dir)
         except files.WriteRefused as exc:
             ok, reason = False, f"specimen not stored: {exc}"
     else:
@@ -267,33 +274,3 @@ def _dispatch_waiting(specimen_id: str) -> None:
                                                                               specimen_id=specimen_id)}
     if waiting:
         dispatch.dispatch_queued(waiting)
-
-
-def _read_json(path: Path) -> dict[str, Any]:
-    import json
-
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
-
-
-def sweep() -> None:
-    """Return to the queue what lost workers left running; re-send what the broker lost."""
-    settings = get_settings()
-    with session_scope() as session:
-        for attempt in case_store.stale_attempts(session=session, older_than_s=settings.stale_after_s):
-            lost = case_store.infra_failures(session=session, case_id=attempt.case_id)
-            reason = f"worker {attempt.worker} stopped beating"
-            if lost < settings.max_infra_retries:
-                case_store.requeue_case(session=session, case_id=attempt.case_id, attempt_id=attempt.id,
-                                        outcome="lost", reason=reason)
-            else:
-                case_store.finish_case(session=session, case_id=attempt.case_id, attempt_id=attempt.id,
-                                       outcome="failed", reason=f"{reason}; lost {lost + 1} times, not retried")
-        specimen_store.reset_stale(session=session, older_than_s=settings.stale_after_s)
-    if dispatch.broker_is_idle():
-        sent = dispatch.dispatch_queued()
-        if sent:
-            log.info("sweeper: the broker queue was empty; re-sent %d queued task(s) from the database", sent)
-

@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
-from . import execute
+from . import execute, sweeper
 from .app import app
+from .dispatch import PREPARE_SPECIMEN, RUN_CASE, SWEEP
 
 
-@app.task(name="grainlab.run_case")
+@app.task(name=RUN_CASE)
 def run_case(case_id: int) -> None:
     execute.run_case(case_id)
 
 
-@app.task(name="grainlab.prepare_specimen")
+@app.task(name=PREPARE_SPECIMEN)
 def prepare_specimen(specimen_id: str) -> None:
     execute.prepare_specimen(specimen_id)
 
 
-@app.task(name="grainlab.sweep")
+@app.task(name=SWEEP)
 def sweep() -> None:
-    execute.sweep()
+    sweeper.sweep()

@@ -1,0 +1,71 @@
+"""A worker's lifecycle: fresh database connections in each pool process; in the main process a
+beat that keeps its beacon (core/fleet.py, read by /api/health) and sweeps every other beat."""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+import redis
+from celery.signals import worker_process_init, worker_ready, worker_shutdown
+
+from core import fleet
+from core.config import get_settings
+from storage.db import reset_engine
+
+from .execute import worker_yade_version
+from .sweeper import sweep
+
+log = logging.getLogger("grainlab.sweeper")
+_stopping = threading.Event()
+_beacon_lock = threading.Lock()
+
+
+@worker_process_init.connect
+def _fresh_process(**_: object) -> None:
+    """A forked pool process opens its own database connections and asks for its YADE version once."""
+    reset_engine()
+    worker_yade_version()
+
+
+@worker_ready.connect
+def _start_beat(**_: object) -> None:
+    """The main worker process beats (its beacon, with its YADE version) and sweeps every other beat,
+    even while its pool runs a long case."""
+    settings = get_settings()
+    name, version = fleet.worker_name(), worker_yade_version()
+    log.info("worker %s runs YADE %s (%s)", name, version or "of unknown version", settings.yade_command)
+
+    def loop() -> None:
+        client = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
+        beats = 0
+        while not _stopping.is_set():
+            try:
+                with _beacon_lock:
+                    if _stopping.is_set():
+                        break
+                    fleet.publish(client, queue=settings.queue, name=name, yade_version=version,
+                                  ttl_s=settings.heartbeat_s * fleet.BEACON_BEATS)
+                if beats % 2 == 0:
+                    sweep()
+            except Exception:  # noqa: BLE001 - a sweep failing must not stop the next one
+                log.exception("sweep failed")
+            beats += 1
+            _stopping.wait(settings.heartbeat_s)
+
+    threading.Thread(target=loop, name="grainlab-sweeper", daemon=True).start()
+
+
+@worker_shutdown.connect
+def _drop_beacon(**_: object) -> None:
+    """A worker that stops leaves /api/health at once, not when its beacon expires."""
+    settings = get_settings()
+    with _beacon_lock:
+        _stopping.set()
+        client = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
+        try:
+            fleet.withdraw(client, queue=settings.queue, name=fleet.worker_name())
+        except redis.RedisError:
+            pass
+        finally:
+            client.close()

@@ -1,0 +1,34 @@
+"""Sweeping up after lost workers: requeue what they left running, re-send what the broker lost."""
+
+from __future__ import annotations
+
+import logging
+
+from core.config import get_settings
+from storage import cases as case_store
+from storage import specimens as specimen_store
+from storage.db import session_scope
+
+from . import dispatch
+
+log = logging.getLogger("grainlab.sweeper")
+
+
+def sweep() -> None:
+    """Return to the queue what lost workers left running; re-send what the broker lost."""
+    settings = get_settings()
+    with session_scope() as session:
+        for attempt in case_store.stale_attempts(session=session, older_than_s=settings.stale_after_s):
+            lost = case_store.infra_failures(session=session, case_id=attempt.case_id)
+            reason = f"worker {attempt.worker} stopped beating"
+            if lost < settings.max_infra_retries:
+                case_store.requeue_case(session=session, case_id=attempt.case_id, attempt_id=attempt.id,
+                                        outcome="lost", reason=reason)
+            else:
+                case_store.finish_case(session=session, case_id=attempt.case_id, attempt_id=attempt.id,
+                                       outcome="failed", reason=f"{reason}; lost {lost + 1} times, not retried")
+        specimen_store.reset_stale(session=session, older_than_s=settings.stale_after_s)
+    if dispatch.broker_is_idle():
+        sent = dispatch.dispatch_queued()
+        if sent:
+            log.info("sweeper: the broker queue was empty; re-sent %d queued task(s) from the database", sent)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import httpx
 
-from . import synthetic
+from devkit import synthetic
 from .common import record, synthetic_api
 
 
@@ -41,7 +41,7 @@ def _http(url: str, paths: list[str], repeat: int) -> dict[str, dict[str, float]
 
 
 def _browser(url: str, pages: dict[str, str], visits: int) -> dict[str, dict[str, float]]:
-    from tests.browser import chromium, js_errors, open_page, ready_ms
+    from devkit.browser import chromium, js_errors, open_page, ready_ms
 
     out = {}
     with chromium() as driver:

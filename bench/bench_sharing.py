@@ -24,7 +24,7 @@ from pathlib import Path
 from time import perf_counter
 
 from client.api import Client
-from tests.stack import TOKEN
+from devkit.stack import TOKEN
 from validation import triaxial
 
 from .common import record, run_direct, start_stack, submit_and_wait

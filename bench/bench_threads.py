@@ -11,7 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from tests.stack import Stack
+from devkit.stack import Stack
 
 from .common import record
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
 import tempfile
 import time
 from collections.abc import Iterator
@@ -13,12 +12,9 @@ from typing import Any
 
 import httpx
 
-from core.config import get_settings
-from simulations import get_kind
-from simulations.runner import child_env, command, write_job
-from tests.stack import Stack, wait_for  # the same real stack the tests use: worker + API as child processes
-
-from . import synthetic
+from devkit import synthetic
+from devkit.direct import direct_env, run_direct  # noqa: F401 - the benchmarks' direct side, by this name
+from devkit.stack import Stack, wait_for  # the same real stack the tests use: worker + API as child processes
 
 
 def start_stack(workdir: Path, **env: str) -> Stack:
@@ -50,34 +46,6 @@ def synthetic_api(name: str, grid: dict[str, list], base: dict[str, Any] | None 
             yield stack, study_id, ids
         finally:
             stack.stop_all()
-
-
-def direct_env(threads: int = 1) -> dict[str, str]:
-    """A direct child's environment: the service's (runner.child_env), on the allocator that
-    GRAINLAB_YADE_ALLOCATOR names (jemalloc unless set to system)."""
-    return child_env(threads, get_settings().yade_allocator)
-
-
-def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads: int = 1,
-               specimen: Path | None = None, mode: str = "run",
-               env: dict[str, str] | None = None, prefix: list[str] | None = None) -> dict[str, Any]:
-    """Run a case's YADE script directly (no service), as a user would by hand. Returns timings.
-    prefix: a command the child runs under (valgrind, say)."""
-    kind = get_kind(kind_name)
-    model = kind.validate(params)
-    out = Path(tempfile.mkdtemp(dir=workdir))
-    spec_path = specimen or out / "specimen.yade.gz"
-    job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out)
-    t0 = time.perf_counter()
-    argv = [*(prefix or []), *command(kind=kind, job_path=job, threads=threads)]
-    proc = subprocess.run(argv, env={**direct_env(threads), **(env or {})},
-                          capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise RuntimeError(f"direct run failed: {proc.stderr[-2000:]}")
-    meta_file = out / ("result.json" if mode == "run" else "specimen.json")
-    meta = json.loads(meta_file.read_text()) if meta_file.exists() else {}
-    return {"wall_s": wall, "meta": meta, "out": out, "specimen": spec_path}
 
 
 def submit_and_wait(stack: Stack, spec: dict[str, Any], timeout: float = 7200) -> tuple[dict, float]:

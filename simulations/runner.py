@@ -111,13 +111,19 @@ def read_result(out_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     return arrays, meta
 
 
-def read_specimen_info(out_dir: Path) -> dict[str, Any]:
-    """What a preparation's child said of its specimen (specimen.json); {} when it wrote nothing readable."""
+def read_record(out_dir: Path, mode: str) -> dict[str, Any]:
+    """The JSON record a child of ``mode`` left in ``out_dir`` (result.json of a run, specimen.json of a
+    preparation); {} when it wrote none, or none readable."""
     try:
-        info = json.loads((out_dir / SPECIMEN_META).read_text())
+        record = json.loads((out_dir / (RESULT_META if mode == "run" else SPECIMEN_META)).read_text())
     except (OSError, ValueError):
         return {}
-    return info if isinstance(info, dict) else {}
+    return record if isinstance(record, dict) else {}
+
+
+def read_specimen_info(out_dir: Path) -> dict[str, Any]:
+    """What a preparation's child said of its specimen (specimen.json); {} when it wrote nothing readable."""
+    return read_record(out_dir, "prepare")
 
 
 _VERSION_LINE = re.compile(r"^Yade version:\s*(\S+)", re.MULTILINE)

@@ -8,7 +8,7 @@ import tomllib
 import matplotlib
 import xarray as xr
 
-from bench import synthetic
+from devkit import synthetic
 from tests.stack import ROOT
 
 matplotlib.use("Agg")

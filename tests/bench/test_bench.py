@@ -45,7 +45,7 @@ def test_threads_scaling_and_load_run(tmp_path, redis_url):
 
 
 def test_pages_bench_times_every_page_and_answer():
-    from tests.browser import available
+    from devkit.browser import available
 
     result = bench_pages.main(["--side", "2", "--visits", "2", *([] if available() else ["--no-browser"])])
     assert result["cases"] == 4 and len(result["http"]) == 12

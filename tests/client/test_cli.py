@@ -247,7 +247,7 @@ def test_wait_ends_with_each_cases_warnings(stack, tmp_path):
     """Issue 33: the simulations' warnings were only in summary.warnings. `grainlab wait` and
     `grainlab submit --wait` end by printing them, case by case (the study is seeded with
     synthetic results, no YADE run; its resubmission is answered from the cache)."""
-    from bench import synthetic
+    from devkit import synthetic
 
     grid, base = {"beta_r": [0.0, 0.2]}, {"seed": 4343}
     study_id, ids = synthetic.seed_into(stack.env, "cli-warnings", grid, base, warnings={1: [POROSITY_WARNING]})

@@ -10,7 +10,7 @@ import pytest
 import xarray as xr
 import yaml
 
-from bench import synthetic
+from devkit import synthetic
 from client.api import ApiError, Client, ServerError, StudyFailed
 from tests.stack import TOKEN, free_port
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from bench import synthetic
+from devkit import synthetic
 from tests.stack import ROOT, TOKEN, Stack
 
 from .common import TINY, cases_of, raw_http, record, running_case, submit, wait_for

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.common import run_direct
+from devkit.direct import run_direct
 
 
 def run_timed(kind, params, work, env, **kw):

@@ -11,7 +11,7 @@ import shutil
 import numpy as np
 import pytest
 
-from bench.common import run_direct
+from devkit.direct import run_direct
 
 from .direct import run_timed
 

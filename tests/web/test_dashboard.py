@@ -24,9 +24,9 @@ selenium = pytest.importorskip("selenium")
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.support.ui import Select  # noqa: E402
 
-from bench import synthetic  # noqa: E402
+from devkit import synthetic  # noqa: E402
 from simulations import TRIAXIAL  # noqa: E402
-from tests.browser import (available, chromium, js_errors, open_page, plot_misfits, plot_traces,  # noqa: E402
+from devkit.browser import (available, chromium, js_errors, open_page, plot_misfits, plot_traces,  # noqa: E402
                            ready_ms, wait)
 
 SHOTS = ROOT / "var" / "screenshots"

@@ -13,7 +13,7 @@ from tests.stack import ROOT
 selenium = pytest.importorskip("selenium")
 from selenium.webdriver.common.by import By  # noqa: E402
 
-from tests.browser import available, chromium, js_errors, wait  # noqa: E402
+from devkit.browser import available, chromium, js_errors, wait  # noqa: E402
 
 pytestmark = pytest.mark.skipif(not available(), reason="Debian's chromium and chromedriver are needed")
 

@@ -13,8 +13,8 @@ from tests.stack import TOKEN, Stack
 selenium = pytest.importorskip("selenium")
 from selenium.webdriver.common.by import By  # noqa: E402
 
-from bench import synthetic  # noqa: E402
-from tests.browser import available, chromium, js_errors, open_page, plot_traces, wait  # noqa: E402
+from devkit import synthetic  # noqa: E402
+from devkit.browser import available, chromium, js_errors, open_page, plot_traces, wait  # noqa: E402
 
 READER = "reader-login-token"
 COOKIE = "grainlab_session"

@@ -3,7 +3,7 @@ each page and each API answer it draws from takes, over HTTP and in a real headl
 
     .venv/bin/python -m bench.bench_pages --side 10 --visits 5
 
-A study of side × side finished cases (synthetic curves, bench/synthetic.py) on a throwaway
+A study of side × side finished cases (synthetic curves, devkit/synthetic.py) on a throwaway
 stack (API only, SQLite: bench.common.synthetic_api). HTTP: the first answer of each URL (its
 caches cold) and the median of the next ones. Browser: from navigation to the page's data-ready
 (every plot, table and summary drawn), wall and as the page measured it, median over the visits

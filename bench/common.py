@@ -35,7 +35,7 @@ def wait_api(stack: Stack, path: str = "/api/kinds", timeout: float = 30) -> Non
 def synthetic_api(name: str, grid: dict[str, list], base: dict[str, Any] | None = None,
                   api_workers: int = 1) -> Iterator[tuple[Stack, int, list[int]]]:
     """A throwaway stack serving only its API (SQLite, no worker) with a study of finished cases
-    with synthetic curves (bench/synthetic.py): (the stack, the study's id, its case ids)."""
+    with synthetic curves (devkit/synthetic.py): (the stack, the study's id, its case ids)."""
     with tempfile.TemporaryDirectory() as tmp:
         stack = Stack(data_dir=Path(tmp) / "stack")
         stack.data_dir.mkdir(parents=True)

@@ -1,5 +1,5 @@
 """The dashboard's login with a read token set (GRAINLAB_READ_TOKEN): in a real headless Chromium
-against the real API, with a synthetic study (bench/synthetic.py, no YADE). Before logging in a page
+against the real API, with a synthetic study (devkit/synthetic.py, no YADE). Before logging in a page
 shows the login form; a wrong token is refused; the read token buys an HttpOnly, SameSite=Strict
 session cookie that draws the pages, never a token in a URL; logout ends it. Over HTTP: the cookie
 reads but never writes, and failed logins count against the failed-authentication limit."""

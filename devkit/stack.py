@@ -79,17 +79,20 @@ class Stack:
         """The dashboard's login (POST /login, the token in the header); its cookie is in the answer."""
         return httpx.post(f"{self.url}/login", headers={"Authorization": f"Bearer {token}"}, timeout=10)
 
-    def _spawn(self, name: str, argv: list[str]) -> subprocess.Popen:
+    def _spawn(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
         log = open(self.data_dir / f"{name}.log", "ab")
-        proc = subprocess.Popen(argv, cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True)
+        proc = subprocess.Popen(argv, cwd=ROOT, env={**self.env, **(env or {})}, stdout=log,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
         self.procs[name] = proc
         return proc
 
-    def start_worker(self, name: str = "worker") -> subprocess.Popen:
+    def start_worker(self, name: str = "worker", **env: str) -> subprocess.Popen:
+        """A Celery worker of this stack's queue; ``env``: settings of this worker alone
+        (GRAINLAB_YADE_VERSION="..." makes one of a mixed fleet, say)."""
         return self._spawn(name, [sys.executable, "-m", "celery", "-A", "workers.app", "worker", "--loglevel=INFO",
                                   "--concurrency=1", "--prefetch-multiplier=1", "-Q", self.queue,
-                                  "--hostname", f"{name}-{self.queue}@%h", "--without-gossip", "--without-mingle"])
+                                  "--hostname", f"{name}-{self.queue}@%h", "--without-gossip", "--without-mingle"],
+                           env)
 
     def start_api(self, workers: int = 1) -> subprocess.Popen:
         """uvicorn serving the API; workers > 1: that many processes on the one port (as bin/stack's

@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from simulations.runner import RESULT_ARRAYS, read_result
+
 from .bench_profile import parse_assignments
 from .common import record, run_direct, start_stack, submit_and_wait
 
@@ -41,14 +43,12 @@ def digest(arrays: dict[str, np.ndarray]) -> tuple[str, float]:
 
 def direct_run(base: dict, case: dict, work: Path, layer: Path) -> tuple[str, float]:
     out = run_direct("impact", {**base, **case}, work, specimen=layer)["out"]
-    with np.load(out / "result.npz") as z:   # every array the script records
-        return digest({k: z[k] for k in z.files})
+    return digest(read_result(out)[0])   # every array the script records
 
 
 def recorded_names(work: Path) -> list[str]:
     """The arrays a direct run recorded (result.npz), to hash the same ones from a result.nc."""
-    with np.load(next(work.glob("*/result.npz"))) as z:
-        return sorted(z.files)
+    return sorted(read_result(next(work.glob(f"*/{RESULT_ARRAYS}")).parent)[0])
 
 
 def service_runs(base: dict, cases: list[dict], work: Path, studies: int,

@@ -138,7 +138,7 @@ def launcher_yade_version(launcher: str = "yade", override: str = "") -> str | N
     if override:
         return override
     try:
-        proc = subprocess.run([launcher, "--version"], capture_output=True, text=True, timeout=120,
+        proc = subprocess.run([launcher, "--version"], capture_output=True, text=True, timeout=60,
                               stdin=subprocess.DEVNULL, env=child_env(1, "system"))
     except (OSError, subprocess.SubprocessError) as exc:
         logging.getLogger("grainlab").warning("cannot ask %s for its YADE version: %s", launcher, exc)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import threading
+from concurrent.futures import Future
 
 import redis
 from celery.signals import worker_process_init, worker_ready, worker_shutdown
@@ -25,7 +26,7 @@ _beacon_lock = threading.Lock()
 def _fresh_process(**_: object) -> None:
     """A forked pool process opens its own database connections and asks for its YADE version once."""
     reset_engine()
-    worker_yade_version()
+    threading.Thread(target=worker_yade_version, name="grainlab-yade-version", daemon=True).start()
 
 
 @worker_ready.connect
@@ -33,8 +34,15 @@ def _start_beat(**_: object) -> None:
     """The main worker process beats (its beacon, with its YADE version) and sweeps every other beat,
     even while its pool runs a long case."""
     settings = get_settings()
-    name, version = fleet.worker_name(), worker_yade_version()
-    log.info("worker %s runs YADE %s (%s)", name, version or "of unknown version", settings.yade_command)
+    name = fleet.worker_name()
+    version: Future = Future()
+
+    def ask() -> None:
+        version.set_result(worker_yade_version())
+        log.info("worker %s runs YADE %s (%s)", name, version.result() or "of unknown version",
+                 settings.yade_command)
+
+    threading.Thread(target=ask, name="grainlab-yade-version", daemon=True).start()
 
     def loop() -> None:
         client = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
@@ -44,7 +52,9 @@ def _start_beat(**_: object) -> None:
                 with _beacon_lock:
                     if _stopping.is_set():
                         break
-                    fleet.publish(client, queue=settings.queue, name=name, yade_version=version,
+                    # until the launcher has answered, the beacon says no version
+                    fleet.publish(client, queue=settings.queue, name=name,
+                                  yade_version=version.result() if version.done() else None,
                                   ttl_s=settings.heartbeat_s * fleet.BEACON_BEATS)
                 if beats % 2 == 0:
                     sweep()

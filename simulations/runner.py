@@ -4,7 +4,7 @@ The child reads ``job.json`` (parameters come only through this data file, never
 through a command line or code) and writes ``result.npz`` + ``result.json`` (or
 ``specimen.json`` when preparing) into its output folder. This module is the service's
 only reader and writer of those files: the worker, the benchmarks and the tests go
-through write_job, parse_progress, read_result and read_specimen_info.
+through write_job, parse_progress, read_result and read_record.
 """
 
 from __future__ import annotations

@@ -150,7 +150,8 @@ def test_a_preparation_can_have_threads_of_its_own(tmp_path, redis_url):
     # YADE shows what each child got.
     calls = tmp_path / "calls"
     launcher = tmp_path / "yade-noting"
-    launcher.write_text("#!/bin/sh\nfor job; do :; done\n"   # the last argument: the job file
+    launcher.write_text("#!/bin/sh\n[ \"$1\" = --version ] && exec yade --version\n"   # the worker's version probe
+                        "for job; do :; done\n"   # the last argument: the job file
                         f"mode=$(grep -o '\"mode\": *\"[a-z]*\"' \"$job\" | tr -d ' \"')\n"
                         f'echo "$OMP_NUM_THREADS $mode ${{LD_PRELOAD:-none}} $*" >> {calls}\nexec yade "$@"\n')
     launcher.chmod(0o755)

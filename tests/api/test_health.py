@@ -1,4 +1,5 @@
-"""GET /api/health against real workers: how soon one that stops, or is killed, is no longer counted."""
+"""GET /api/health against real workers: how soon one that stops, or is killed, is no longer counted, and
+the YADE version each reports."""
 
 from __future__ import annotations
 
@@ -7,10 +8,10 @@ import time
 
 import httpx
 
+from core.fleet import BEACON_BEATS  # the beacon lasts this many beats
 from tests.stack import Stack, wait_for
 
 BEAT_S = 2.0
-BEACON_BEATS = 3  # core/fleet.py: the beacon lasts this many beats
 
 
 def _no_worker(stack: Stack) -> bool:

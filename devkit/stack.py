@@ -137,7 +137,11 @@ class Stack:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         self.start_worker()
         self.start_api()
-        self.wait_healthy()
+        try:
+            self.wait_healthy()
+        except BaseException:  # a stack that never came up leaves no process behind
+            self.stop_all()
+            raise
         return self
 
     def start_api_alone(self) -> "Stack":

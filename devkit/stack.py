@@ -155,7 +155,11 @@ class Stack:
             except httpx.HTTPError:
                 return False
 
-        wait_for(answers, 60, "the API answering")
+        try:
+            wait_for(answers, 60, "the API answering")
+        except BaseException:
+            self.stop_all()
+            raise
         return self
 
     def wait_study(self, study_id: int, timeout: float = 600, until=("done", "failed", "cancelled")) -> dict:

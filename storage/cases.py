@@ -57,8 +57,9 @@ def record_progress(*, session: Session, case_id: int, attempt_id: int, progress
 
 def finish_case(*, session: Session, case_id: int, attempt_id: int, outcome: str, reason: str | None = None,
                 result_path: str | None = None, checksum: str | None = None,
-                summary: dict[str, Any] | None = None) -> None:
-    """Close an attempt and the case with it (a case cancelled meanwhile stays cancelled)."""
+                summary: dict[str, Any] | None = None, case_hash: str | None = None) -> None:
+    """Close an attempt and the case with it (a case cancelled meanwhile stays cancelled). A done case is
+    filed under ``case_hash`` when given: the identity of what ran (simulations/IDENTITY.md)."""
     now = utcnow()
     session.execute(update(Attempt).where(Attempt.id == attempt_id)
                     .values(outcome=outcome, reason=reason, ended_at=now, heartbeat_at=now))
@@ -67,6 +68,8 @@ def finish_case(*, session: Session, case_id: int, attempt_id: int, outcome: str
                               "status": {k: v for k, v in status.items() if k != "eta_s"}}  # no time is left
     if outcome == "done":
         values.update(progress=1.0, result_path=result_path, checksum=checksum, summary=summary or {})
+        if case_hash:
+            values["hash"] = case_hash
     session.execute(update(Case).where(Case.id == case_id, Case.state == "running").values(**values))
     _invalidate_dataset(session, case_id)
 

@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from core import redact
 from core.config import get_settings
 from core.fleet import worker_name
@@ -116,6 +118,7 @@ def run_case(case_id: int) -> None:
             return
         kind_name, params, specimen_rel = case.kind, dict(case.params), specimen.path
         attempt_id, number, case_hash = attempt.id, attempt.number, case.hash
+        specimen_yade = (specimen.info or {}).get("yade_version")
     started = time.monotonic()
     try:
         out_dir = files.work_dir(f"case-{case_id:08d}-{number:03d}")
@@ -141,12 +144,12 @@ def run_case(case_id: int) -> None:
     elif not outcome.ok:
         _finish(case_id, attempt_id, "failed", reason=outcome.reason())
     else:
-        _store_result(case_id, attempt_id, number, kind_name, params, case_hash, out_dir)
+        _store_result(case_id, attempt_id, number, kind_name, params, case_hash, specimen_yade, out_dir)
     shutil.rmtree(out_dir, ignore_errors=True)
 
 
 def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, params: dict[str, Any],
-                  case_hash: str, out_dir: Path) -> None:
+                  case_hash: str, specimen_yade: str | None, out_dir: Path) -> None:
     try:
         arrays, meta = read_result(out_dir)
         attrs = dict(meta.get("attrs", {}))
@@ -154,10 +157,12 @@ def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, pa
         # the version that ran: the one this worker reports (its launcher's, so its child's, unless
         # GRAINLAB_YADE_VERSION overrides it), else the child's own word
         ran_with = worker_yade_version() or meta.get("yade_version") or "unknown"
-        # Here a case hashed with another YADE version than ran_with is to be re-filed under the hash of
-        # what ran (issue 28, the mixed-fleet rule): case_hash is the one it was submitted with.
+        provenance = {"yade_version": ran_with}
+        if specimen_yade and specimen_yade != ran_with:
+            provenance["specimen_yade_version"] = specimen_yade
+        case_hash = _filed_hash(kind_name, params, case_hash, ran_with, specimen_yade)
         ds = results.build_case_dataset(kind_name=kind_name, arrays=arrays, attrs=attrs, params=params,
-                                        case_hash=case_hash, provenance={"yade_version": ran_with})
+                                        case_hash=case_hash, provenance=provenance)
         relative = files.case_result_path(case_id, number)
         checksum = results.write_dataset(relative, ds)
     except files.WriteRefused as exc:
@@ -167,7 +172,21 @@ def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, pa
         _finish(case_id, attempt_id, "failed", reason=f"the simulation's output is unusable: {exc}")
         return
     summary = {k: _scalar(v) for k, v in attrs.items() if _scalar(v) is not None}
-    _finish(case_id, attempt_id, "done", result_path=relative, checksum=checksum, summary=summary)
+    _finish(case_id, attempt_id, "done", result_path=relative, checksum=checksum, summary=summary,
+            case_hash=case_hash)
+
+
+def _filed_hash(kind_name: str, params: dict[str, Any], submitted: str, ran_with: str,
+                specimen_yade: str | None) -> str:
+    """The hash a finished case is filed under: that of the YADE versions that made it (the run's, and
+    the specimen's when another YADE prepared it), whatever version it was submitted with
+    (simulations/IDENTITY.md, "a mixed fleet")."""
+    version = ran_with if specimen_yade in (None, ran_with) else f"{ran_with} on {specimen_yade}"
+    kind = get_kind(kind_name)
+    try:
+        return kind.case_hash(kind.validate(params), yade_version=version)
+    except ValidationError:  # the parameter model changed since: keep the identity it was submitted with
+        return submitted
 
 
 def _scalar(value: Any):
@@ -254,7 +273,9 @@ def prepare_specimen(specimen_id: str) -> None:
         relative = files.specimen_path(specimen_id)
         try:
             checksum = files.atomic_write(relative, lambda tmp: shutil.copyfile(target, tmp))
+            # the version that made it, as this worker reports it (the mixed-fleet rule reads it)
             info = read_specimen_info(out_dir)
+            info["yade_version"] = worker_yade_version() or info.get("yade_version") or "unknown"
         except files.WriteRefused as exc:
             ok, reason = False, f"specimen not stored: {exc}"
     else:

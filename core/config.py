@@ -33,12 +33,11 @@ class Settings(BaseSettings):
     prepare_threads: int | None = Field(None, ge=1, le=64, description=(
         "OpenMP threads of a specimen or layer preparation; unset means yade_threads. A study's cases "
         "wait for their preparation, so on a machine that runs one study at a time 2 pays for large "
-        "layers (1.47x for the paper's, bench/README.md); beside other cases it slows them all."))
+        "layers (bench/README.md, \"Threads per case\"); beside other cases it slows them all."))
     yade_allocator: Literal["jemalloc", "system"] = Field("jemalloc", description=(
-        "The YADE children's malloc: 'jemalloc' preloads Debian's libjemalloc2 (when installed), which "
-        "made an impact step 1.15-1.4x (from about 8,000 grains up) and a triaxial shear step 1.16-1.32x "
-        "faster than glibc's malloc with the same figures (bench/README.md, \"The children's "
-        "allocator\"); 'system' keeps glibc's."))
+        "The YADE children's malloc: 'jemalloc' preloads Debian's libjemalloc2 (when installed), faster "
+        "than glibc's malloc with the same figures (bench/README.md, \"The children's allocator\"); "
+        "'system' keeps glibc's."))
     case_time_limit_s: float = Field(6 * 3600, gt=0, description="A case's child is killed after this long.")
     max_cases_per_study: int = Field(1000, ge=1)
     max_body_bytes: int = Field(1_000_000, ge=1024)

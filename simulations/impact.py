@@ -65,17 +65,18 @@ class ImpactParams(MaterialParams):
         "packed",
         description="How the layer is made. 'packed' (default): a periodic random dense packing "
                     "of about 4000 grains (YADE's randomPeriPack) tiled over the layer, settled "
-                    "under g at 0.1 rad of friction and trimmed to the depth: the paper's 1605 "
-                    "kg/m³, and minutes instead of hours at paper scale. 'accelerated': a "
-                    "frictionless cloud falling under 10 g, trimmed, settled under g (denser: "
-                    "about 1640 kg/m³). 'plain': a loose frictionless cloud falling under g "
-                    "(the reference, slowest).")
+                    "under g at 0.1 rad of friction and trimmed to the depth: the paper's bulk "
+                    "density, and the fastest. 'accelerated': a frictionless cloud falling under "
+                    "10 g, trimmed, settled under g (denser than the paper's). 'plain': a loose "
+                    "frictionless cloud falling under g (the reference, slowest). Densities and "
+                    "times: IMPACT.md and bench/README.md, \"Depositing the impact layer\".")
     deposition_damping: float = Field(
         DEPOSITION_DAMPING["packed"], ge=0.0, le=0.95,
         description="Local damping during the deposition only. When not given: 0.1 for 'packed' "
-                    "(the tiled packing flows into its gaps 2.4x sooner than at 0.7, to the same "
+                    "(the tiled packing flows into its gaps sooner than at 0.7, to the same "
                     "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
-                    "0.1 leaves bouncing longer and packs denser).",
+                    "0.1 leaves bouncing longer and packs denser); bench/README.md, \"Depositing "
+                    "the impact layer\".",
         json_schema_extra=unit("1"))
     record_interval_s: float = Field(5e-4, ge=1e-5, le=5e-4,
                                      description="Largest time between two records.",
@@ -85,9 +86,8 @@ class ImpactParams(MaterialParams):
         description="Time step during the first fine_phase_s after release, as a fraction of the stable "
                     "one (YADE's stiffness-based stepper, at most the P-wave step). YADE counts "
                     "friction work as slip × final shear force, an error first order in the time "
-                    "step, large while the grains slide fast: the energy balance Ē stayed within "
-                    "about 4 % at a fine step of 0.046 ms and reached 6-8 % at 0.1 ms (IMPACT.md). "
-                    "1 takes about 2.5× fewer steps for a 0.5 s case (bench/README.md).",
+                    "step, large while the grains slide fast: a finer step keeps the energy "
+                    "balance Ē small (IMPACT.md); 1 takes fewer steps (bench/README.md).",
         json_schema_extra=unit("1"))
     fine_phase_s: float = Field(
         0.1, ge=0.0, le=1.0,

@@ -15,7 +15,7 @@ TEST_JOBS ?= 2
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test test-budget up down status install test-deps validate-triaxial validate-impact reliability fuzz clean
+.PHONY: demo test test-budget up down status install test-deps validate-triaxial validate-impact reliability fuzz goldens clean
 
 install:
 	@bin/stack install
@@ -59,6 +59,11 @@ FUZZ_SEED ?= 37
 fuzz: test-deps
 	.venv/bin/python -m tests.reliability.fuzz --examples $(FUZZ_EXAMPLES) --seed $(FUZZ_SEED) \
 	  --phases examples,coverage,fuzzing,stateful
+
+# Rewrite the golden records (tests/goldens/) from the cases tests/goldens/make.py defines: after a
+# change that moves a figure and bumps the kind's physics_version (tests/README.md, "Golden records").
+goldens: install
+	.venv/bin/python -m tests.goldens.make
 
 validate-triaxial: up
 	.venv/bin/python -m validation.triaxial --url $(URL) --particles $(N)

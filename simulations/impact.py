@@ -121,6 +121,8 @@ IMPACT = CaseKind(
     title="Projectile impact on a granular layer",
     params_model=ImpactParams,
     script="impact.py",
+    # bumped when a change moves the kind's figures (tests/goldens: make goldens)
+    physics_version=1,
     dimension="time",
     coordinate="time",
     outputs={

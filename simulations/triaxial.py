@@ -97,6 +97,8 @@ TRIAXIAL = CaseKind(
     title="Drained triaxial test",
     params_model=TriaxialParams,
     script="triaxial.py",
+    # bumped when a change moves the kind's figures (tests/goldens: make goldens)
+    physics_version=1,
     dimension="step",
     coordinate="axial_strain",
     outputs={

@@ -13,8 +13,8 @@ given (default: the parameter's default only).
         --out bench/results/deposition_dt_33900.json
 
 --max-dt-pwave runs each method with the deposition's time step capped at each of these
-multiples of the P-wave step (the script's GRAINLAB_DEPOSITION_MAX_DT_PWAVE switch), two
-caps at a time side by side, so that both share the machine alike.
+multiples of the P-wave step (the parameter deposition_max_dt_pwave), two caps at a time
+side by side, so that both share the machine alike.
 """
 
 from __future__ import annotations
@@ -34,8 +34,9 @@ def measure(method: str, layer: list[float], work: Path, damping: float | None =
     params = {"layer_size_m": layer, "deposition_method": method}
     if damping is not None:
         params["deposition_damping"] = damping
-    env = {} if max_dt_pwave is None else {"GRAINLAB_DEPOSITION_MAX_DT_PWAVE": str(max_dt_pwave)}
-    run = run_direct("impact", params, work, mode="prepare", env=env)
+    if max_dt_pwave is not None:
+        params["deposition_max_dt_pwave"] = max_dt_pwave
+    run = run_direct("impact", params, work, mode="prepare")
     m = run["meta"]
     stages = {st["stage"]: st["iterations"] for st in m.get("deposition_stages", [])}
     return {"method": method, "deposition_damping": m.get("deposition_damping"), "max_dt_pwave": max_dt_pwave,

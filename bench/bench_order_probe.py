@@ -9,7 +9,7 @@ OpenMP thread and once on two, one after the other (what a second core gives one
 `--contacts collider sorted` each order once with the collider's contacts and once with them made
 again in order of their first body. No deposition and no case: the packing is
 made in seconds, so this isolates what the order of the bodies in memory costs the contact
-loop, where bench_order measures the real preparation and case.
+loop (bench_order, which timed the real preparation and case in both orders, runs at c2ba5b0).
 """
 
 from __future__ import annotations

@@ -5,8 +5,10 @@
 
 Runs the kind's script directly (no service): one preparation, then each case from it, one
 after the other, or two at a time with --side-by-side (as the two default workers run them),
-or each case twice at the same time with --compare-env NAME=VALUE: as the scripts are and
-with one of their benchmark switches set (GRAINLAB_IMPACT_COLLIDER=yade, ...).
+or each case twice at the same time with --compare 'NAME=VALUE ...': as given and with
+these parameters changed on top (impact_collider=yade, impact_max_dt_pwave=0.5, ...), or
+with --compare-env NAME=VALUE: with a variable of the child's process set (LD_PRELOAD= for
+glibc's malloc; the scripts read none that changes a figure).
 The scripts write `O.timingEnabled` figures when GRAINLAB_TIMING names a file
 (yade_common.PhaseTiming); this reads them back and reports, per phase, ms per step,
 particle-steps per second and each engine's share of the phase's wall time. "other" is what
@@ -62,7 +64,6 @@ def summarise(line: dict) -> dict:
             "ms_per_step": round(1e3 * wall / steps, 3),
             "particle_steps_per_s": round(n * steps / wall) if wall > 0 else None,
             "renewals": line.get("renewals", 0), "x_order": line.get("x_order"), "collider": line.get("collider"),
-            "geometry_rotations": line.get("geometry_rotations"),
             "share": {k: round(v / wall, 4) for k, v in sorted(engines.items(), key=lambda kv: -kv[1]) if v > 0},
             "ms_per_step_by_engine": {k: round(1e3 * v / steps, 3) for k, v in engines.items() if v > 0},
             "calls": calls}
@@ -90,19 +91,19 @@ def timed(kind: str, params: dict, work: Path, mode: str, specimen: Path, name: 
     return out
 
 
-def compare_env(kind: str, params: dict, work: Path, specimen: Path, name: str, case: str,
-                assignment: str, threads: int = 1) -> dict:
-    """One case run twice at the same time, as the scripts are and with one environment
-    variable set: both timings, and per phase the ratio of ms per step (with / as is)."""
-    variable, value = split_assignment(assignment)   # the text as given: no JSON parsing
+def compare(kind: str, params: dict, work: Path, specimen: Path, name: str, case: str,
+            changes: dict[str, Any] | None = None, env: dict[str, str] | None = None, threads: int = 1) -> dict:
+    """One case run twice at the same time, as given and with `changes` on top of its
+    parameters (key "changed") or `env` in the child's environment (key "with_env"): both
+    timings, and per phase the ratio of ms per step (other / as is)."""
     with ThreadPoolExecutor(max_workers=2) as pool:
         plain = pool.submit(timed, kind, params, work, "run", specimen, name, threads=threads)
-        other = pool.submit(timed, kind, params, work, "run", specimen, name + "-env", {variable: value},
-                            threads=threads)
+        other = pool.submit(timed, kind, {**params, **(changes or {})}, work, "run", specimen, name + "-other",
+                            env, threads=threads)
         plain, other = plain.result(), other.result()
     ratio = {a["phase"]: round(b["ms_per_step"] / a["ms_per_step"], 3)
              for a, b in zip(plain["phases"], other["phases"]) if a["phase"] == b["phase"]}
-    return {"case": case, "as_is": plain, "with_env": other, "ms_per_step_ratio": ratio}
+    return {"case": case, "as_is": plain, "with_env" if env else "changed": other, "ms_per_step_ratio": ratio}
 
 
 def case_arguments(description: str | None) -> argparse.ArgumentParser:
@@ -133,10 +134,11 @@ def main(argv: list[str] | None = None) -> dict:
                     help="one case per argument, on top of the base (default: the base alone); "
                          "an argument may hold several assignments: 'beta_r=0 damping=0.1'")
     ap.add_argument("--side-by-side", action="store_true", help="run the cases two at a time")
+    ap.add_argument("--compare", metavar="'NAME=VALUE ...'",
+                    help="run each case twice at the same time from the same specimen, as given and with "
+                         "these parameters changed (not the specimen's), and report the ratios per phase")
     ap.add_argument("--compare-env", metavar="NAME=VALUE",
-                    help="run each case twice at the same time from the same specimen, as the scripts "
-                         "are and with this environment variable set (one of the scripts' benchmark "
-                         "switches), and report the ratios per phase")
+                    help="the same with this variable set in the child's environment instead (LD_PRELOAD=)")
     ap.add_argument("--specimen", type=Path, help="reuse this prepared specimen or layer file (no preparation)")
     ap.add_argument("--keep", type=Path, help="keep the prepared specimen or layer at this path")
     ap.add_argument("--prepare-threads", type=int, default=1, help="OpenMP threads of the preparation")
@@ -155,10 +157,11 @@ def main(argv: list[str] | None = None) -> dict:
             specimen = args.keep or work / "specimen.yade.gz"
             result["prepare"] = timed(args.kind, base, work, "prepare", specimen, "prepare",
                                       threads=args.prepare_threads)
-        if args.compare_env:
-            result["compare_env"] = args.compare_env
-            result["cases"] = [compare_env(args.kind, p, work, specimen, f"case{i}", c, args.compare_env,
-                                           args.run_threads)
+        if args.compare or args.compare_env:
+            changes = parse_assignments(args.compare.split()) if args.compare else None
+            env = dict([split_assignment(args.compare_env)]) if args.compare_env else None   # text as given
+            result["compare"], result["compare_env"] = changes, args.compare_env
+            result["cases"] = [compare(args.kind, p, work, specimen, f"case{i}", c, changes, env, args.run_threads)
                                for i, (c, p) in enumerate(cases)]
         else:
             with ThreadPoolExecutor(max_workers=2 if args.side_by_side else 1) as pool:

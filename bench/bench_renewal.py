@@ -3,8 +3,8 @@
     .venv/bin/python -m bench.bench_renewal --particles 5000 --strain 0.1 --pairs 2 --out bench/results/renewal_shear.json
 
 Prepares one specimen, then shears it to --strain from that specimen in alternating pairs:
-with the contacts made again every 2000 steps (yade_common.run_renewing, the default) and
-with GRAINLAB_RENEW_EVERY=0 (made again once, when the specimen is loaded, as before). Both
+with the contacts made again every 2000 steps (shear_renewal_steps, the default) and with
+shear_renewal_steps 0 (made again once, when the specimen is loaded, as before). Both
 start from the same file; the renewal is exact to round-off, but a shear is chaotic, so the
 two curves part after a while: the peak and the final stress and volumetric strain are reported
 for both.
@@ -17,10 +17,19 @@ import statistics
 import tempfile
 from pathlib import Path
 
-from .bench_scaling import side_by_side, timed_run
+from .bench_scaling import timed_run
 from .common import record, run_direct
 
-ONCE = {"GRAINLAB_RENEW_EVERY": "0"}   # renewal only as the specimen is loaded
+ONCE = {"shear_renewal_steps": 0}   # renewal only as the specimen is loaded
+
+
+def side_by_side(once_first: bool, renewing, once) -> tuple:
+    """(renewing(), once()), called in the order once_first says."""
+    if once_first:
+        o = once()
+        return renewing(), o
+    r = renewing()
+    return r, once()
 
 
 def summary(run: dict) -> dict:
@@ -46,7 +55,7 @@ def main(argv: list[str] | None = None) -> dict:
         for i in range(args.pairs):
             renewing, once = side_by_side(i % 2 == 1,
                                           lambda: timed_run("triaxial", params, work, prep["specimen"]),
-                                          lambda: timed_run("triaxial", params, work, prep["specimen"], ONCE))
+                                          lambda: timed_run("triaxial", {**params, **ONCE}, work, prep["specimen"]))
             pairs.append({"renewing": summary(renewing), "once": summary(once),
                           "once_over_renewing": round(once["s_per_1000_steps"] / renewing["s_per_1000_steps"], 3)})
     result = {"particles": prep["meta"].get("particle_count"), "axial_strain_max": args.strain,

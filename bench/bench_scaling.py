@@ -9,14 +9,6 @@ impact part measured is its first 0.05 s.
 Runs the preparation and a short shear directly (no service) and reads the script's own step
 counts and timings; writes a PNG plot beside the JSON when --out is given (and the JSON after
 every row, so a run stopped early keeps what it measured).
-
---compare-load also prepares each specimen and runs each case a second time, side by side,
-without contact renewal (GRAINLAB_PLAIN_LOAD=1): the specimen read with a plain O.load instead
-of the scripts' load_scene, the preparation without run_renewing's renewal every 2000 steps
-(simulations/scripts/yade_common.py); both runs start from the same specimen. The rows then
-hold both costs and their ratios; the two sides alternate in order from row to row.
---compare-runs does the same for the runs only: one (renewing) preparation per count, for the
-large counts whose preparation without renewal takes an hour.
 """
 
 from __future__ import annotations
@@ -33,7 +25,6 @@ from simulations.impact import estimated_particles
 from .common import record, run_direct
 
 
-PLAIN = {"GRAINLAB_PLAIN_LOAD": "1"}   # the scripts without contact renewal
 IMPACT_DEPTH_M = 2.0      # impact layers: this deep, square, as wide as n particles need
 IMPACT_DURATION_S = 0.05  # simulated impact time measured (the first, busiest part)
 
@@ -54,8 +45,8 @@ def case_params(kind: str, n: int) -> dict:
             "projectile_radius_m": round(max(0.05, min(0.5, 0.4 * (layer[0] - 0.8))), 3)}
 
 
-def timed_run(kind: str, params: dict, work: Path, specimen: Path, env: dict | None = None) -> dict:
-    run = run_direct(kind, params, work, specimen=specimen, env=env)
+def timed_run(kind: str, params: dict, work: Path, specimen: Path) -> dict:
+    run = run_direct(kind, params, work, specimen=specimen)
     attrs = run["meta"].get("attrs", {})
     steps = attrs.get("shear_iterations") or attrs.get("impact_iterations") or attrs.get("iterations") or 0
     wall = (attrs.get("shear_wall_time_s") or attrs.get("impact_wall_time_s") or attrs.get("wall_time_s")
@@ -64,47 +55,16 @@ def timed_run(kind: str, params: dict, work: Path, specimen: Path, env: dict | N
             "s_per_1000_steps": round(1000 * wall / steps, 4) if steps else None}
 
 
-def side_by_side(plain_first: bool, renewing, plain) -> tuple:
-    """(renewing(), plain()), called in the order plain_first says."""
-    if plain_first:
-        p = plain()
-        return renewing(), p
-    r = renewing()
-    return r, plain()
-
-
-def measure(kind: str, n: int, work: Path, compare_load: bool = False, index: int = 0,
-            compare_runs: bool = False) -> dict:
+def measure(kind: str, n: int, work: Path) -> dict:
     params = case_params(kind, n)
-
-    def prepare(env=None):
-        return run_direct(kind, params, work, mode="prepare", env=env)
-
-    def case(env=None):   # both sides run from the renewing side's specimen
-        return timed_run(kind, params, work, prep["specimen"], env)
-
-    plain_first = index % 2 == 1
-    if compare_load:
-        prep, prep_plain = side_by_side(plain_first, prepare, lambda: prepare(PLAIN))
-    else:
-        prep, prep_plain = prepare(), None
-    if compare_load or compare_runs:
-        run, plain = side_by_side(plain_first, case, lambda: case(PLAIN))
-    else:
-        run, plain = case(), None
+    prep = run_direct(kind, params, work, mode="prepare")
+    run = timed_run(kind, params, work, prep["specimen"])
     attrs = run["attrs"]
     n = int(attrs.get("layer_particle_count") or prep["meta"].get("particle_count") or n)
     row = {"particles": n, "prepare_wall_s": round(prep["wall_s"], 2), "run_wall_s": round(run["wall_s"], 2),
            "steps": run["steps"], "s_per_1000_steps": run["s_per_1000_steps"],
            "particle_steps_per_s": attrs.get("particle_steps_per_s"),
            "child_peak_rss_mb": round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)}
-    if prep_plain is not None:
-        row["prepare_wall_s_plain_load"] = round(prep_plain["wall_s"], 2)
-        row["prepare_plain_over_renewing"] = round(prep_plain["wall_s"] / prep["wall_s"], 3)
-    if plain is not None:
-        row["s_per_1000_steps_plain_load"] = plain["s_per_1000_steps"]
-        if run["s_per_1000_steps"] and plain["s_per_1000_steps"]:
-            row["plain_load_over_load_scene"] = round(plain["s_per_1000_steps"] / run["s_per_1000_steps"], 3)
     return row
 
 
@@ -117,8 +77,6 @@ def plot(rows: list[dict], path: Path, kind: str) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     n = [r["particles"] for r in rows]
     a.loglog(n, [r["s_per_1000_steps"] for r in rows], "o-", label="measured")
-    if all(r.get("s_per_1000_steps_plain_load") for r in rows):
-        a.loglog(n, [r["s_per_1000_steps_plain_load"] for r in rows], "s:", label="plain O.load")
     a.loglog(n, [rows[0]["s_per_1000_steps"] * x / n[0] for x in n], "k--", label="linear")
     a.set(xlabel="particles", ylabel="s per 1000 steps", title=f"{kind}: cost per step")
     b.plot(n, [r["child_peak_rss_mb"] for r in rows], "o-")
@@ -135,16 +93,11 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--kind", default="triaxial")
     ap.add_argument("--counts", type=int, nargs="+", default=[500, 1000, 2000, 5000, 10000, 20000])
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--compare-load", action="store_true",
-                    help="also prepare and run each case without contact renewal (see above)")
-    ap.add_argument("--compare-runs", action="store_true",
-                    help="also run each case without contact renewal, from the one preparation")
     args = ap.parse_args(argv)
     result = {"kind": args.kind, "rows": []}
     with tempfile.TemporaryDirectory() as tmp:
-        for i, n in enumerate(sorted(args.counts)):
-            result["rows"].append(measure(args.kind, n, Path(tmp), args.compare_load, i,
-                                          args.compare_runs))
+        for n in sorted(args.counts):
+            result["rows"].append(measure(args.kind, n, Path(tmp)))
             if args.out:
                 args.out.parent.mkdir(parents=True, exist_ok=True)
                 args.out.write_text(json.dumps(result, indent=2))

@@ -23,6 +23,11 @@ Length = Annotated[float, Field(gt=0.05, le=200.0)]
 # deposition_damping when not given, by deposition_method (bench/README.md, "Depositing the
 # impact layer")
 DEPOSITION_DAMPING = {"packed": 0.1, "accelerated": 0.7, "plain": 0.7}
+# deposition_max_dt_pwave when not given, by deposition_method (bench/README.md, "The
+# deposition's time step")
+DEPOSITION_MAX_DT_PWAVE = {"packed": 1.0, "accelerated": 0.5, "plain": 0.5}
+# what a contact renewal period may be, in time steps (0: none)
+RENEWAL_STEPS_MAX = 1_000_000
 
 
 def estimated_particles(layer_size_m: list[float], mean_radius_m: float, radius_spread: float) -> int:
@@ -77,6 +82,45 @@ class ImpactParams(MaterialParams):
                     "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
                     "0.1 leaves bouncing longer and packs denser).",
         json_schema_extra=unit("1"))
+    deposition_max_dt_pwave: float = Field(
+        DEPOSITION_MAX_DT_PWAVE["packed"], ge=0.05, le=2.0,
+        description="Largest time step of the deposition, as a multiple of the P-wave time step; "
+                    "below it YADE's stiffness-based stepper decides. When not given: 1 for 'packed' "
+                    "(a dense packing that hardly falls), 0.5 for 'accelerated' and 'plain' (clouds "
+                    "whose grains meet fast). Measured in bench/README.md, \"The deposition's time step\".",
+        json_schema_extra=unit("1"))
+    deposition_renewal_steps: int = Field(
+        2000, ge=0, le=RENEWAL_STEPS_MAX,
+        description="Time steps between two renewals of the contacts during the deposition: every "
+                    "contact is made again with its forces and moments, which keeps a long run from "
+                    "slowing down and changes its figures by round-off only; 0: none. bench/README.md, "
+                    "\"Cost growth\".",
+        json_schema_extra=unit("1"))
+    impact_max_dt_pwave: float = Field(
+        1.0, ge=0.05, le=2.0,
+        description="Largest time step of the impact, as a multiple of the P-wave time step (and never "
+                    "above record_interval_s); below it YADE's stiffness-based stepper decides. "
+                    "bench/README.md, \"The impact's time step\".",
+        json_schema_extra=unit("1"))
+    impact_collider: Literal["fixed", "yade"] = Field(
+        "fixed",
+        description="The collider's margin during the impact. 'fixed': every grain's bounds enlarged by a "
+                    "tenth of the smallest radius, the same for all; 'yade': YADE's default, each grain's "
+                    "fitted to its speed. It decides only when the collider sorts again, not which "
+                    "contacts exist. bench/README.md, \"The collider during an impact\".")
+    impact_renewal_steps: int = Field(
+        0, ge=0, le=RENEWAL_STEPS_MAX,
+        description="Time steps between two renewals of the contacts during the impact (the contact "
+                    "ledger passes just before each); 0: none, the default, as an impact does not slow "
+                    "down along its steps. bench/README.md, \"Renewing the contacts during an impact\".",
+        json_schema_extra=unit("1"))
+    contact_ledger_pass_after_fine_s: float = Field(
+        1.5e-3, ge=1e-5, le=0.05,
+        description="Simulated time between two passes of the contact ledger after the fine phase "
+                    "(fine_phase_s). The ledger counts the bending energy of the contacts that open as "
+                    "dissipated; it misses a contact that both starts and ends between two passes. "
+                    "simulations/IMPACT.md; bench/README.md, \"The contact ledger\".",
+        json_schema_extra=unit("s"))
     record_interval_s: float = Field(5e-4, ge=1e-5, le=5e-4,
                                      description="Largest time between two records.",
                                      json_schema_extra=unit("s", "Δt_rec"))
@@ -99,6 +143,8 @@ class ImpactParams(MaterialParams):
     def _fits(self) -> "ImpactParams":
         if "deposition_damping" not in self.model_fields_set:
             self.deposition_damping = DEPOSITION_DAMPING[self.deposition_method]
+        if "deposition_max_dt_pwave" not in self.model_fields_set:
+            self.deposition_max_dt_pwave = DEPOSITION_MAX_DT_PWAVE[self.deposition_method]
         lx, ly, h = self.layer_size_m
         d = 2.0 * self.mean_radius_m
         if h < 4.0 * d:
@@ -154,7 +200,8 @@ IMPACT = CaseKind(
         "layer_particle_count": Variable("1", "particles in the layer"),
     },
     specimen_fields=("layer_size_m", "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3",
-                     "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping"),
+                     "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping",
+                     "deposition_max_dt_pwave", "deposition_renewal_steps"),
     plots=("projectile_force_z", "projectile_velocity_z", "projectile_penetration", "bottom_force_z",
            "layer_kinetic_energy", "dissipated_energy", "energy_balance_error"),
     extras={

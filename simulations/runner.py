@@ -24,12 +24,19 @@ PROGRESS_PREFIX = "GRAINLAB_PROGRESS "
 
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
               output_dir: Path) -> Path:
-    """Write the child's job file into ``output_dir`` and return its path."""
+    """Write the child's job file into ``output_dir`` and return its path.
+
+    It carries every parameter of the kind's model, validated (a dict is validated here, so
+    parameters stored before one was added get its default), and what the service owns that
+    the child needs: the key of the specimen the case starts from and the parameters it
+    depends on. The scripts read nothing else that can change a figure and hold no defaults.
+    """
     if mode not in ("prepare", "run"):
         raise ValueError(f"mode must be prepare or run, not {mode!r}")
-    values = params.model_dump(mode="json") if isinstance(params, BaseModel) else dict(params)
-    job = {"kind": kind.name, "params": values, "mode": mode,
-           "specimen_path": str(specimen_path), "output_dir": str(output_dir)}
+    model = params if isinstance(params, BaseModel) else kind.validate(params)
+    job = {"kind": kind.name, "params": model.model_dump(mode="json"), "mode": mode,
+           "specimen_path": str(specimen_path), "output_dir": str(output_dir),
+           "specimen_key": kind.specimen_hash(model), "specimen_fields": list(kind.specimen_fields)}
     output_dir.mkdir(parents=True, exist_ok=True)
     path = output_dir / "job.json"
     path.write_text(json.dumps(job, indent=1))

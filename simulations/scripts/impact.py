@@ -19,9 +19,12 @@ mode "run": load the layer if it exists (else deposit and save it first),
     the projectile is at rest (or duration_s) -> output_dir/result.npz,
     output_dir/result.json.
 
-The layer depends only on LAYER_PARAMS below (friction, beta_r, rolling_law,
-damping, projectile, velocity, duration and recording do not touch it), so
-every impact case of a study on the same layer shares one deposition.
+job.json carries every parameter of simulations.ImpactParams (PARAMS below
+names them; the script has no defaults of its own), the layer's key and the
+parameters it depends on (specimen_key, specimen_fields: the service's).
+Friction, beta_r, rolling_law, damping, the projectile, the impact's numerics
+and recording do not touch the layer, so every impact case of a study on the
+same layer shares one deposition.
 
 Sign conventions (z up, the bottom at z = 0):
     projectile_force_z   vertical contact force ON the projectile, positive up
@@ -57,21 +60,15 @@ import numpy as np  # noqa: E402
 import yade_common as yc  # noqa: E402
 from yade import pack  # noqa: E402
 
-# Parameters the deposited layer depends on (and only these).
-LAYER_PARAMS = (
-    "layer_size_m", "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3",
-    "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping",
+# The parameters the script reads: exactly simulations.ImpactParams' (tests/simulations/test_script_contract.py)
+PARAMS = (
+    "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3", "normal_modulus_mpa",
+    "stiffness_ratio", "friction_angle_deg", "beta_r", "rolling_law", "damping", "layer_size_m",
+    "projectile_radius_m", "impact_velocity_m_s", "projectile_density_kg_m3", "duration_s",
+    "deposition_method", "deposition_damping", "deposition_max_dt_pwave", "deposition_renewal_steps",
+    "impact_max_dt_pwave", "impact_collider", "impact_renewal_steps", "contact_ledger_pass_after_fine_s",
+    "record_interval_s", "fine_time_step_factor", "fine_phase_s",
 )
-
-DEFAULTS = {
-    "seed": 1, "mean_radius_m": 0.1, "radius_spread": 0.25, "particle_density_kg_m3": 2600.0,
-    "normal_modulus_mpa": 100.0, "stiffness_ratio": 0.3, "friction_angle_deg": 45.0,
-    "beta_r": 0.2, "rolling_law": "paper", "damping": 0.0,
-    "layer_size_m": [20.0, 20.0, 3.89], "projectile_radius_m": 0.5,
-    "impact_velocity_m_s": 20.0, "projectile_density_kg_m3": 2600.0, "duration_s": 0.5,
-    "deposition_method": "accelerated", "deposition_damping": 0.7,
-    "record_interval_s": 5e-4, "fine_time_step_factor": 0.12, "fine_phase_s": 0.1,
-}
 
 G = 9.81
 # Deposition constants (part of the script version, not parameters).
@@ -97,21 +94,6 @@ REST_BOTTOM_TOL = 0.01       # ... and |F_bot - weight| / weight below this
 REST_SPEED_FRAC = 0.01       # ... and rms speed below this x sqrt(g d_mean)
 DEPOSITION_MAX_TIME_S = 60.0  # simulated; beyond it the layer is kept with a warning
 SAFETY_DT = 0.8              # GlobalStiffnessTimeStepper safety coefficient
-MAX_DT_PWAVE = {"packed": 1.0, "accelerated": 0.5, "plain": 0.5}
-#   deposition: the stepper decides, dt never above this x PWaveTimeStep. `packed` starts
-#   dense and falls little: at 1 (until 2026-12-13 0.5) the same density and rest in 1.76x
-#   fewer steps on an 8 x 8 x 3.89 m layer (bench/README.md, "The deposition's time
-#   step"). The falling clouds keep 0.5: grains meet at up to 20 m/s under 10 g, several
-#   % of a radius per step at the P-wave step. GRAINLAB_DEPOSITION_MAX_DT_PWAVE sets it
-#   for all three, a benchmark switch
-IMPACT_MAX_DT_PWAVE = float(os.environ.get("GRAINLAB_IMPACT_MAX_DT_PWAVE", "1.0"))
-#   the cap during the impact: there the stepper decides, never above the P-wave step
-#   (nor record_interval_s). On the dense layer the stepper gives about 1.1 x the P-wave
-#   step, on shallow test layers after the impact up to 2 x (grains with few contacts).
-#   The deposition's 0.5 had held the impact at 0.45 of the stable step: with it (and the
-#   fine phase at 0.25) the same case took 1.29-1.33x the steps for peaks within 0.2 %
-#   (bench/README.md, "The impact's time step"). GRAINLAB_IMPACT_MAX_DT_PWAVE=0.5: the
-#   old cap, a benchmark switch
 CONTACT_GAP_FRAC = 0.01      # projectile released this x mean radius above the grains
 REST_WINDOW_S = 0.02         # projectile at rest: |v| small during this long ...
 REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02 m/s)
@@ -122,13 +104,6 @@ CONTACT_PASS_S = 1.5e-3
 #   simulated time (about 8 normal steps); a pass costs about as much as 2-3 time steps
 #   (Python, about 1 us per contact). It only misses contacts that start and end between
 #   two passes: Ē was the same at 0.5 ms (bench/README.md, "Where a case's time goes")
-CONTACT_PASS_AFTER_FINE_S = float(os.environ.get("GRAINLAB_LEDGER_PASS_AFTER_FINE_S", CONTACT_PASS_S))
-#   the same after the fine phase; GRAINLAB_LEDGER_PASS_AFTER_FINE_S sets it, a benchmark switch
-IMPACT_RENEW_EVERY = int(os.environ.get("GRAINLAB_IMPACT_RENEW_EVERY", "0"))
-#   a benchmark switch: the contacts made again every this many steps during the impact too
-#   (yade_common.run_renewing, the contact ledger passing before and taking the new contact
-#   objects after); 0, the default, never: an impact does not slow down along its steps as
-#   a preparation does (bench/README.md, "Renewing the contacts during an impact")
 IMPACT_VERLET_FRAC = 0.1
 #   during the impact the collider enlarges every grain's bounds by this x the smallest
 #   grain radius, the same for all (InsertionSortCollider.verletDist, targetInterv 0).
@@ -136,11 +111,8 @@ IMPACT_VERLET_FRAC = 0.1
 #   tenth of that for a grain at rest) sorts again whenever a grain at rest starts moving,
 #   which the impact's wave does all the time, and its larger bounds of moving grains make
 #   more pairs for the contact loop to test (bench/README.md, "The collider during an
-#   impact"). It only decides when the collider sorts: the contacts are the same.
-IMPACT_COLLIDER = os.environ.get("GRAINLAB_IMPACT_COLLIDER", "fixed")
-#   "yade": YADE's default collider during the impact, for bench_profile --compare-env
-
-TRACE = bool(os.environ.get("GRAINLAB_TRACE"))
+#   impact"). It only decides when the collider sorts: the contacts are the same
+#   (impact_collider "fixed"; "yade" keeps YADE's default).
 t_start = time.time()
 progress = yc.Progress()
 warnings = []
@@ -154,9 +126,8 @@ def warn(msg):
 
 # ------------------------------------------------------------------ job
 
-job = yc.read_job()
-P = dict(DEFAULTS)
-P.update({k: v for k, v in job["params"].items() if v is not None})
+job = yc.read_job(PARAMS)
+P = job["params"]
 MODE = job["mode"]
 FINE_DT_FACTOR = float(P["fine_time_step_factor"])
 FINE_DT_S = float(P["fine_phase_s"])
@@ -173,8 +144,16 @@ if P["rolling_law"] not in ("paper", "yade"):
 if P["deposition_method"] not in ("accelerated", "plain", "packed"):
     sys.stderr.write("deposition_method must be 'accelerated', 'plain' or 'packed'\n")
     sys.exit(yc.EXIT_BAD_INPUT)
-DEPOSITION_MAX_DT_PWAVE = float(os.environ.get("GRAINLAB_DEPOSITION_MAX_DT_PWAVE")
-                                or MAX_DT_PWAVE[P["deposition_method"]])
+# the time step's caps, x PWaveTimeStep: below them the stepper decides (bench/README.md,
+# "The deposition's time step", "The impact's time step")
+DEPOSITION_MAX_DT_PWAVE = float(P["deposition_max_dt_pwave"])
+IMPACT_MAX_DT_PWAVE = float(P["impact_max_dt_pwave"])
+# the contact ledger's pass interval after the fine phase (during it: CONTACT_PASS_S)
+CONTACT_PASS_AFTER_FINE_S = float(P["contact_ledger_pass_after_fine_s"])
+# the contacts made again every this many steps during the impact (0: never), the contact
+# ledger passing before and taking the new contact objects after (yade_common.run_renewing)
+IMPACT_RENEW_EVERY = int(P["impact_renewal_steps"])
+IMPACT_COLLIDER = P["impact_collider"]
 
 LX, LY, H = [float(v) for v in P["layer_size_m"]]
 R_MEAN = float(P["mean_radius_m"])
@@ -183,7 +162,8 @@ RHO = float(P["particle_density_kg_m3"])
 V0 = float(P["impact_velocity_m_s"])
 R_P = float(P["projectile_radius_m"])
 RHO_P = float(P["projectile_density_kg_m3"])
-LAYER_KEY = yc.params_key(P, LAYER_PARAMS)
+LAYER_KEY = job["specimen_key"]
+LAYER_PARAMS = {k: P[k] for k in job["specimen_fields"]}
 PAPER_LAYER = (20.0, 20.0, 3.89)
 
 will_prepare = (MODE == "prepare") or not (SPECIMEN and os.path.exists(SPECIMEN))
@@ -258,7 +238,7 @@ def build_scene():
     O.tags["grainlab_kind"] = "impact"
     O.tags["grainlab_prep_key"] = LAYER_KEY
     O.tags["grainlab_script_format"] = yc.SCRIPT_FORMAT_VERSION
-    O.tags["grainlab_prep_params"] = json.dumps({k: P[k] for k in LAYER_PARAMS}, sort_keys=True)
+    O.tags["grainlab_prep_params"] = json.dumps(LAYER_PARAMS, sort_keys=True)
     wm = wall_material()
     O.materials.append(wm)
     friction = PACK_FRICTION_DEG if packed is not None else 0.0
@@ -385,9 +365,6 @@ def prep_tick():
     since = O.time - S.stage_t0
     rest, crit = at_rest(S.stage)
     unb, v_rms = crit["unbalanced"][0], crit["speed"][0]
-    if TRACE and O.iter % 1000 < 100:   # renewals shift the ticks off round numbers
-        sys.stderr.write("trace %s it=%d t=%.3f unb=%.4f vrms=%.4g zmax=%.3f dt=%.3g\n"
-                         % (S.stage, O.iter, O.time, unb, v_rms, zmax, O.dt))
     # fraction: the fall up to 0.6 (the top of the cloud coming down to H, or the grains
     # slowing down: a tiled packing hardly comes down), then the settling: the slowest of
     # its rest criteria
@@ -482,7 +459,8 @@ def prepare():
     build_scene()
     S.layer_mass = sum(O.bodies[i].state.mass for i in S.sphere_ids)
     S.trimmed = 0
-    yc.run_renewing(lambda: S.stage == "deposited" or bool(S.diverged) or bool(S.error))
+    yc.run_renewing(lambda: S.stage == "deposited" or bool(S.diverged) or bool(S.error),
+                    every=int(P["deposition_renewal_steps"]))
     check_error()
     if S.diverged:
         die_diverged()
@@ -540,7 +518,7 @@ def prepare():
                        % (LX, LY, H, len(S.sphere_ids))) if smaller else "paper scale",
         "warnings": list(warnings),
         "yade_version": yc.yade_version(),
-        "prep_params": {k: P[k] for k in LAYER_PARAMS},
+        "prep_params": LAYER_PARAMS,
     }
     O.tags["grainlab_specimen_info"] = json.dumps(info, sort_keys=True)
     if SPECIMEN:
@@ -798,13 +776,6 @@ def strain_energy():
             e += eb
         else:
             R.bending_nan = True
-            if TRACE and not getattr(R, "traced", False):
-                R.traced = True
-                for I in O.interactions:
-                    if I.isReal and I.phys.kr == 0:
-                        sys.stderr.write("trace nan %d %d kr=%r M=%r mrl=%r %s\n" % (
-                            I.id1, I.id2, I.phys.kr, I.phys.moment_bending,
-                            I.phys.momentRotationLaw, type(O.bodies[I.id1].shape).__name__))
     return e
 
 
@@ -1111,13 +1082,6 @@ def main():
     if not S.done:
         raise RuntimeError("impact stopped before the projectile came to rest or duration_s")
     arrays = {k: np.asarray(R.rec[k], dtype=np.float64) for k in OUTPUT_NAMES}
-    if TRACE:
-        et = sum(0.5 * b.state.mass * b.state.vel.squaredNorm() for b in O.bodies)
-        er = sum(0.5 * b.state.angVel.dot(Vector3(b.state.inertia[0] * b.state.angVel[0],
-                 b.state.inertia[1] * b.state.angVel[1], b.state.inertia[2] * b.state.angVel[2]))
-                 for b in O.bodies)
-        sys.stderr.write("trace ke utils=%r trans=%r rot=%r energy=%r\n" % (
-            utils.kineticEnergy(), et, er, dict(O.energy.items())))
     attrs = analyse(arrays, layer)
     yc.atomic_save_npz(os.path.join(OUT, "result.npz"), **arrays)
     result = {

@@ -15,9 +15,11 @@ mode "run": load the specimen if it exists (else prepare and save it), then
     drained shear: x and z walls stress-controlled at sigma3, y strain-rate
     controlled, up to axial_strain_max -> output_dir/result.npz, result.json.
 
-The specimen depends only on PREP_PARAMS below; friction_angle_deg, beta_r,
-rolling_law, axial_strain_max and inertial_number are applied after the
-specimen is built/loaded.
+job.json carries every parameter of simulations.TriaxialParams (PARAMS below
+names them; the script has no defaults of its own), the specimen's key and the
+parameters it depends on (specimen_key, specimen_fields: the service's). Those
+not among them (friction_angle_deg, beta_r, rolling_law, axial_strain_max,
+inertial_number, shear_renewal_steps) apply after the specimen is built/loaded.
 
 Exit codes: 0 ok, 2 bad job file, 3 divergence, 1 any other exception.
 """
@@ -40,21 +42,13 @@ import numpy as np  # noqa: E402
 import yade_common as yc  # noqa: E402
 from yade import pack  # noqa: E402
 
-# Parameters the prepared specimen depends on (and only these).
-PREP_PARAMS = (
-    "n_particles", "seed", "mean_radius_m", "radius_spread", "sample_size_m",
-    "particle_density_kg_m3", "normal_modulus_mpa", "stiffness_ratio",
-    "confining_pressure_kpa", "target_porosity", "damping",
+# The parameters the script reads: exactly simulations.TriaxialParams' (tests/simulations/test_script_contract.py)
+PARAMS = (
+    "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3", "normal_modulus_mpa",
+    "stiffness_ratio", "friction_angle_deg", "beta_r", "rolling_law", "damping", "n_particles",
+    "sample_size_m", "confining_pressure_kpa", "target_porosity", "axial_strain_max",
+    "inertial_number", "preparation_renewal_steps", "shear_renewal_steps",
 )
-
-DEFAULTS = {
-    "n_particles": 2000, "seed": 1, "mean_radius_m": 0.1, "radius_spread": 0.25,
-    "sample_size_m": None, "particle_density_kg_m3": 2600.0,
-    "normal_modulus_mpa": 100.0, "stiffness_ratio": 0.3,
-    "friction_angle_deg": 45.0, "beta_r": 0.2, "confining_pressure_kpa": 99.0,
-    "target_porosity": 0.373, "axial_strain_max": 0.2, "inertial_number": 1e-3,
-    "damping": 0.2, "rolling_law": "paper",
-}
 
 # Preparation constants (part of the script version, not parameters).
 COMPACTION_FRICTION_DEG = 30.0     # friction at the start of radius expansion
@@ -78,9 +72,8 @@ def warn(msg):
 
 # ------------------------------------------------------------------ job
 
-job = yc.read_job()
-P = dict(DEFAULTS)
-P.update(job["params"])
+job = yc.read_job(PARAMS)
+P = job["params"]
 MODE = job["mode"]
 OUT = job["output_dir"]
 SPECIMEN = job.get("specimen_path")
@@ -93,16 +86,11 @@ E_N = float(P["normal_modulus_mpa"]) * 1e6
 if P["rolling_law"] not in ("paper", "yade"):
     sys.stderr.write("rolling_law must be 'paper' or 'yade'\n")
     sys.exit(yc.EXIT_BAD_INPUT)
-if not P.get("sample_size_m"):
-    # fallback (the service always fills it): 1:2:1 box holding N particles
-    # of mean_radius_m at target porosity
-    r = float(P["mean_radius_m"])
-    z = float(P["radius_spread"])
-    vs = N * 4.0 / 3.0 * math.pi * r ** 3 * (1 + z * z)
-    a = (vs / (1 - float(P["target_porosity"])) / 2.0) ** (1.0 / 3.0)
-    P["sample_size_m"] = [a, 2 * a, a]
+if not P["sample_size_m"]:
+    yc.bad_input("sample_size_m must be given (the service fills it)")
 SIZE = [float(v) for v in P["sample_size_m"]]
-PREP_KEY = yc.params_key(P, PREP_PARAMS)
+PREP_KEY = job["specimen_key"]
+PREP_PARAMS = {k: P[k] for k in job["specimen_fields"]}
 
 # Fractions of the whole job covered by each part.
 will_prepare = (MODE == "prepare") or not (SPECIMEN and os.path.exists(SPECIMEN))
@@ -194,7 +182,7 @@ def build_scene():
     O.tags["grainlab_kind"] = "triaxial"
     O.tags["grainlab_prep_key"] = PREP_KEY
     O.tags["grainlab_script_format"] = yc.SCRIPT_FORMAT_VERSION
-    O.tags["grainlab_prep_params"] = json.dumps({k: P[k] for k in PREP_PARAMS}, sort_keys=True)
+    O.tags["grainlab_prep_params"] = json.dumps(PREP_PARAMS, sort_keys=True)
     wm = yc.wall_material(P)
     O.materials.append(wm)
     gm = yc.grain_material(P, COMPACTION_FRICTION_DEG, 0.0, label="grainlab_grains_prep")
@@ -319,7 +307,8 @@ def start_wall_control():
 
 def prepare():
     build_scene()
-    yc.run_renewing(lambda: S.stage == "prepared" or bool(S.diverged) or bool(S.error))
+    yc.run_renewing(lambda: S.stage == "prepared" or bool(S.diverged) or bool(S.error),
+                    every=int(P["preparation_renewal_steps"]))
     if S.diverged:
         die_diverged()
     triax = find_engine(TriaxialStressController)
@@ -354,7 +343,7 @@ def prepare():
         "wall_time_s": time.time() - t_start,
         "warnings": list(warnings),
         "yade_version": yc.yade_version(),
-        "prep_params": {k: P[k] for k in PREP_PARAMS},
+        "prep_params": PREP_PARAMS,
     }
     O.tags["grainlab_specimen_info"] = json.dumps(info, sort_keys=True)
     if SPECIMEN:
@@ -543,8 +532,8 @@ def main():
 
     start_shear()
     timing = yc.PhaseTiming("shear")
-    # the contacts made again every RENEW_EVERY steps, exactly (yade_common.run_renewing)
-    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error))
+    # the contacts made again every shear_renewal_steps, exactly (yade_common.run_renewing)
+    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=int(P["shear_renewal_steps"]))
     timing.dump()
     check_error()
     if S.diverged:

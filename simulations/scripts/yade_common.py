@@ -92,8 +92,7 @@ class PhaseTiming:
         colliders = [e for e in O.engines if isinstance(e, InsertionSortCollider)]
         if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
             line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}
-        line["geometry_rotations"] = [f.updateRotations for f in sphere_geometry_functors()]
-        line["allocator"] = allocator()
+            line["allocator"] = allocator()
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
@@ -121,10 +120,23 @@ class Diverged(RuntimeError):
 
 # ----------------------------------------------------------------- job i/o
 
-def read_job(argv=None):
-    """Read the job file named on the command line.
+# what simulations/runner.write_job puts in every job file besides the parameters
+JOB_KEYS = ("kind", "mode", "output_dir", "specimen_path", "specimen_key", "specimen_fields")
 
-    ``yade -x script.py job.json`` gives ``sys.argv == ['script.py',
+
+def bad_input(message):
+    """Stop the child: its job file is not one it can run (EXIT_BAD_INPUT)."""
+    sys.stderr.write("grainlab: bad job file: %s\n" % message)
+    sys.stderr.flush()
+    sys.exit(EXIT_BAD_INPUT)
+
+
+def read_job(names, argv=None):
+    """Read the job file named on the command line; its params must be exactly `names`.
+
+    The service writes every parameter of the case (simulations/runner.write_job): the
+    script has no default to fall back on, and a name it does not know is refused rather
+    than ignored. ``yade -x script.py job.json`` gives ``sys.argv == ['script.py',
     'job.json']`` (verified on YADE 2023.02a).
     """
     argv = sys.argv if argv is None else argv
@@ -134,13 +146,23 @@ def read_job(argv=None):
         sys.exit(EXIT_BAD_INPUT)
     with open(args[0]) as f:
         job = json.load(f)
-    for key in ("params", "mode", "output_dir"):
+    for key in ("params",) + JOB_KEYS:
         if key not in job:
-            sys.stderr.write("job file %s lacks %r\n" % (args[0], key))
-            sys.exit(EXIT_BAD_INPUT)
+            bad_input("%s lacks %r" % (args[0], key))
+    params = job["params"]
+    missing = [name for name in names if name not in params]
+    if missing:
+        bad_input("%s: params lacks %s (every parameter must be given)"
+                  % (args[0], ", ".join(repr(name) for name in missing)))
+    unknown = sorted(set(params) - set(names))
+    if unknown:
+        bad_input("%s: params has %s, which this script does not know (it reads %s)"
+                  % (args[0], ", ".join(repr(name) for name in unknown), ", ".join(names)))
+    outside = sorted(set(job["specimen_fields"]) - set(names))
+    if outside:
+        bad_input("%s: specimen_fields names %s, not a parameter" % (args[0], ", ".join(map(repr, outside))))
     if job["mode"] not in ("prepare", "run"):
-        sys.stderr.write("job mode must be 'prepare' or 'run', got %r\n" % job["mode"])
-        sys.exit(EXIT_BAD_INPUT)
+        bad_input("job mode must be 'prepare' or 'run', got %r" % (job["mode"],))
     return job
 
 
@@ -157,20 +179,6 @@ def script_sha256(path):
     with open(path, "rb") as f:
         h.update(f.read())
     return h.hexdigest()
-
-
-def params_key(params, names):
-    """Canonical, spelling-independent key of a subset of parameters."""
-    def canon(v):
-        if isinstance(v, bool):
-            return v
-        if isinstance(v, (int, float)):
-            return float("%.12g" % float(v))
-        if isinstance(v, (list, tuple)):
-            return [canon(x) for x in v]
-        return v
-    sub = {k: canon(params.get(k)) for k in sorted(names)}
-    return hashlib.sha256(json.dumps(sub, sort_keys=True).encode()).hexdigest()[:32]
 
 
 # --------------------------------------------------------------- progress
@@ -264,8 +272,7 @@ CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotat
 # (useIncrementalForm=True, the paper's dM = -k_r dtheta) it reads the relative angular
 # velocity, the normal and its own stored moments, so with False the forces are the same
 # to the bit and each contact costs less (bench/README.md, "The contacts' rotations").
-# GRAINLAB_GEOM_ROTATIONS=1: YADE's default, for the side-by-side benchmark.
-GEOM_ROTATIONS = bool(os.environ.get("GRAINLAB_GEOM_ROTATIONS"))
+GEOM_ROTATIONS = False
 
 
 def sphere_geometry():
@@ -286,18 +293,6 @@ def set_geometry_rotations():
         f.updateRotations = GEOM_ROTATIONS
 
 
-# bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark
-NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
-# iterations between two renewals in run_renewing (a renewal costs a few Python
-# microseconds per contact: estimated at 1-2 % of 2000 steps); 0: never (after load_scene)
-RENEW_EVERY = int(os.environ.get("GRAINLAB_RENEW_EVERY", "2000"))
-
-
-BODY_ORDER = os.environ.get("GRAINLAB_BODY_ORDER", "x")
-#   "x": grains are made in order of their centre's x (in_sweep_order); "made": in the order
-#   the packing made them, for bench/bench_order.py's side-by-side comparison
-
-
 def in_sweep_order(sp):
     """The SpherePack's spheres sorted by the x of their centres.
 
@@ -312,8 +307,6 @@ def in_sweep_order(sp):
     in random order; the paper's `packed` layer, whose tiles already come nearly in
     order of x, 1.14x per deposition step and 1.15x per impact step.
     """
-    if BODY_ORDER == "made":
-        return sp
     out = pack.SpherePack()   # SpherePack(list) would make a periodic packing
     for c, r in sorted(sp, key=lambda cr: cr[0][0]):
         out.add(c, r)
@@ -383,14 +376,13 @@ def load_scene(path):
     """
     O.load(path)
     set_geometry_rotations()
-    if NO_RENEWAL:
-        return O.interactions.countReal(), 0, 0
     return renew_contacts()
 
 
-def run_renewing(finished, every=RENEW_EVERY, renew=None):
+def run_renewing(finished, every, renew=None):
     """O.run until finished() says the script paused the scene for good (its stage
-    is done, or it failed), making the contacts again every `every` iterations.
+    is done, or it failed), making the contacts again every `every` iterations (the
+    case's parameter; 0: never).
 
     A scene whose contacts have come and gone for thousands of steps (a cloud
     compacted, a layer settling) slows down like one read back from a file
@@ -400,7 +392,7 @@ def run_renewing(finished, every=RENEW_EVERY, renew=None):
     must note them again (the impact's contact ledger: impact.renew_during_impact,
     passed as `renew` in place of renew_contacts); and it takes one zero-time
     iteration, which shifts iteration-periodic engines by one."""
-    if NO_RENEWAL or every <= 0:
+    if every <= 0:
         O.run()
         O.wait()
         return
@@ -557,7 +549,7 @@ def apply_grain_law(params, sphere_ids, friction_deg):
 
     Returns the number of materials created.
     """
-    law = params.get("rolling_law", "paper")
+    law = params["rolling_law"]
     beta = float(params["beta_r"])
     bodies = O.bodies
     if law == "yade" or beta == 0.0:

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order,
-                   bench_order_probe, bench_overhead, bench_pages, bench_profile, bench_renewal, bench_repeat,
-                   bench_scaling, bench_sharing, bench_threads, table2_estimate)
+from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order_probe,
+                   bench_overhead, bench_pages, bench_profile, bench_renewal, bench_repeat, bench_scaling,
+                   bench_sharing, bench_threads, table2_estimate)
 
 pytestmark = pytest.mark.slow
 
@@ -62,10 +62,8 @@ def test_deposition_and_impact_scaling_run(tmp_path):
     capped = bench_deposition.main(["--layer", "2", "2", "0.9", "--methods", "packed", "--max-dt-pwave", "0.5", "1"])
     assert [r["max_dt_pwave"] for r in capped["rows"]] == [0.5, 1.0]
     assert all(abs(r["bottom_force_over_weight"] - 1) < 0.01 and r["steps"] > 0 for r in capped["rows"])
-    rows = bench_scaling.main(["--kind", "impact", "--counts", "300", "--compare-load"])["rows"]
-    assert rows[0]["steps"] > 0 and rows[0]["s_per_1000_steps"] > 0
-    assert rows[0]["s_per_1000_steps_plain_load"] > 0 and rows[0]["plain_load_over_load_scene"] > 0
-    assert rows[0]["prepare_wall_s_plain_load"] > 0
+    rows = bench_scaling.main(["--kind", "impact", "--counts", "300"])["rows"]
+    assert rows[0]["steps"] > 0 and rows[0]["s_per_1000_steps"] > 0 and rows[0]["prepare_wall_s"] > 0
 
 
 def test_renewal_bench_runs():
@@ -92,6 +90,9 @@ def test_profile_bench_accounts_for_the_wall_time():
         assert sum(p["share"].values()) == pytest.approx(1.0, abs=0.01)
         engines = {k: v for k, v in p["share"].items() if k not in ("other", "renewals")}
         assert {"InteractionLoop", "newton"} <= set(engines), p["share"]   # timed, so above zero
+        # in_sweep_order: the grains' ids follow x at the end of the deposition and of the impact
+        # (they fell and were struck without leaving that order)
+        assert p["x_order"] > 0.95, p
     # the contact ledger only walks the contacts with rolling resistance, inside the
     # engine that calls it
     b0, b02 = (c["phases"][0] for c in result["cases"])
@@ -106,27 +107,14 @@ def test_profile_bench_accounts_for_the_wall_time():
     assert split == pytest.approx(b02["steps"] * b02["ms_per_step"], rel=0.01)
 
 
-def test_order_bench_makes_the_grains_in_order_of_x():
-    result = bench_order.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.005"])
-    made, x = result["runs"]["made"], result["runs"]["x"]
-    for run in (made, x):
-        assert [p["phase"] for p in run["prepare"]["phases"] + run["case"]["phases"]] == ["prepare", "impact"]
-    # in_sweep_order: ids follow x at the end of the deposition and of the impact (the grains
-    # fell and were struck without leaving that order); the packed layer's tile order does not
-    for p in x["prepare"]["phases"] + x["case"]["phases"]:
-        assert p["x_order"] > 0.95, p
-    for p in made["prepare"]["phases"] + made["case"]["phases"]:
-        assert p["x_order"] < 0.8, p
-    assert set(result["speedup"]) == {"prepare", "impact"}
-
-
-def test_profile_compares_a_case_with_a_benchmark_switch_side_by_side():
+def test_profile_compares_a_case_with_a_parameter_changed_side_by_side():
     result = bench_profile.main(["--kind", "impact", "--layer", "2", "2", "0.9", "--duration", "0.005",
-                                 "--cases", "beta_r=0.2", "--compare-env", "GRAINLAB_IMPACT_COLLIDER=yade",
+                                 "--cases", "beta_r=0.2", "--compare", "impact_collider=yade",
                                  "--prepare-threads", "2", "--run-threads", "2"])
     assert [p["threads"] for p in result["prepare"]["phases"]] == [2]   # as YADE's O.numThreads says
+    assert result["compare"] == {"impact_collider": "yade"}
     (case,) = result["cases"]
-    (fixed,), (yade,) = case["as_is"]["phases"], case["with_env"]["phases"]
+    (fixed,), (yade,) = case["as_is"]["phases"], case["changed"]["phases"]
     # the impact's collider: every grain's bounds enlarged by 0.1 x the smallest radius,
     # or YADE's default (half of it at most, fitted to each grain's speed over 100 steps)
     assert fixed["collider"]["targetInterv"] == 0 and yade["collider"]["targetInterv"] == 100

@@ -25,6 +25,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simulations import IMPACT
+from simulations.runner import write_job
+
 from .parallel import Jobs
 
 pytestmark = [
@@ -60,10 +63,7 @@ def params(**over):
 def run_job(workdir, p, mode, layer):
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    job = {"kind": "impact", "params": p, "specimen_path": str(layer), "mode": mode,
-           "output_dir": str(workdir)}
-    jf = workdir / "job.json"
-    jf.write_text(json.dumps(job))
+    jf = write_job(kind=IMPACT, params=p, mode=mode, specimen_path=Path(layer), output_dir=workdir)
     proc = subprocess.run(["yade", "-n", "-j", "1", "-x", str(SCRIPT), str(jf)], cwd=str(ROOT),
                           capture_output=True, text=True, timeout=TIMEOUT_S)
     assert proc.returncode == 0, "yade failed (rc %s):\n%s" % (proc.returncode, proc.stderr[-3000:])

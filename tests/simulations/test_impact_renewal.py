@@ -1,4 +1,4 @@
-"""GRAINLAB_IMPACT_RENEW_EVERY makes an impact's contacts again during the case
+"""impact_renewal_steps makes an impact's contacts again during the case
 (yade_common.run_renewing with the contact ledger's pass before each renewal and its new
 references after): the same case to round-off, the same energy lost with opening contacts.
 
@@ -17,8 +17,8 @@ from .direct import run_timed
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 
 
-def run(params, work, layer, env):
-    arrays, (phase,) = run_timed("impact", params, work, env, specimen=layer)
+def run(params, work, layer):
+    arrays, (phase,) = run_timed("impact", params, work, {}, specimen=layer)
     return arrays, phase["renewals"]
 
 
@@ -26,8 +26,8 @@ def test_impact_renewed_every_few_steps_is_the_same_case(tmp_path):
     params = {"layer_size_m": [2.0, 2.0, 0.9], "duration_s": 0.03, "projectile_radius_m": 0.3, "beta_r": 0.2}
     layer = tmp_path / "layer.yade.gz"
     run_direct("impact", params, tmp_path, mode="prepare", specimen=layer)
-    plain, none = run(params, tmp_path, layer, {})
-    renewed, count = run(params, tmp_path, layer, {"GRAINLAB_IMPACT_RENEW_EVERY": "50"})
+    plain, none = run(params, tmp_path, layer)
+    renewed, count = run({**params, "impact_renewal_steps": 50}, tmp_path, layer)
     assert none == 0 and count >= 5
     # the same records at the same times: a renewal takes no simulated time
     assert np.array_equal(plain["time"], renewed["time"])

@@ -22,6 +22,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from simulations import TRIAXIAL
+from simulations.runner import write_job
+
 from .parallel import Jobs
 
 pytestmark = [
@@ -61,10 +64,7 @@ def paper_params(**over):
 def run_job(workdir, params, mode, specimen):
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    job = {"kind": "triaxial", "params": params, "specimen_path": str(specimen),
-           "mode": mode, "output_dir": str(workdir)}
-    jf = workdir / "job.json"
-    jf.write_text(json.dumps(job))
+    jf = write_job(kind=TRIAXIAL, params=params, mode=mode, specimen_path=Path(specimen), output_dir=workdir)
     proc = subprocess.run(["yade", "-n", "-j", "1", "-x", str(SCRIPT), str(jf)],
                           cwd=str(ROOT), capture_output=True, text=True, timeout=TIMEOUT_S)
     out = {"rc": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr, "dir": workdir}
@@ -285,11 +285,12 @@ def test_shear_is_quasi_static(scratch_b02, reuse_b0, run_200):
 
 # ------------------------------------------------------------------ failures
 
-def _raw_run(workdir, params, mode, specimen):
-    workdir.mkdir(parents=True, exist_ok=True)
-    jf = workdir / "job.json"
-    jf.write_text(json.dumps({"kind": "triaxial", "params": params, "mode": mode,
-                              "specimen_path": str(specimen), "output_dir": str(workdir)}))
+def _raw_run(workdir, params, mode, specimen, **raw):
+    """The script on the job file the service writes, with `raw` parameters put in unchecked."""
+    jf = write_job(kind=TRIAXIAL, params=params, mode=mode, specimen_path=specimen, output_dir=workdir)
+    job = json.loads(jf.read_text())
+    job["params"].update(raw)
+    jf.write_text(json.dumps(job))
     return subprocess.run(["yade", "-n", "-j", "1", "-x", str(SCRIPT), str(jf)],
                           cwd=str(ROOT), capture_output=True, text=True, timeout=120)
 
@@ -304,7 +305,6 @@ def test_specimen_with_other_preparation_is_refused(work, scratch_b02):
 
 
 def test_bad_job_exits_nonzero(work):
-    proc = _raw_run(work / "bad", paper_params(rolling_law="sideways"), "run",
-                    work / "nospec.yade.gz")
+    proc = _raw_run(work / "bad", paper_params(), "run", work / "nospec.yade.gz", rolling_law="sideways")
     assert proc.returncode == 2
     assert "rolling_law" in proc.stderr

@@ -21,21 +21,16 @@ parameters it depends on (specimen_key, specimen_fields: the service's). Those
 not among them (friction_angle_deg, beta_r, rolling_law, axial_strain_max,
 inertial_number, shear_renewal_steps) apply after the specimen is built/loaded.
 
-Exit codes: 0 ok, 2 bad job file, 3 divergence, 1 any other exception.
+Exit codes: yade_common.Job.
 """
 
-import json
 import math
 import os
 import sys
 import time
-import traceback
 
-# Under `yade -x`, the script is exec'd in the launcher's globals, so
-# __file__ is /usr/bin/yade (checked on 2023.02a); the code object knows the
-# real path.
-SCRIPT_PATH = os.path.abspath(sys._getframe().f_code.co_filename)
-sys.path.insert(0, os.path.dirname(SCRIPT_PATH))
+# under `yade -x` __file__ is the launcher's (/usr/bin/yade); the code object knows this file's path
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys._getframe().f_code.co_filename)))
 
 import numpy as np  # noqa: E402
 
@@ -43,14 +38,11 @@ import yade_common as yc  # noqa: E402
 from yade import pack  # noqa: E402
 
 # The parameters the script reads: exactly simulations.TriaxialParams' (tests/simulations/test_script_contract.py)
-PARAMS = (
-    "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3", "normal_modulus_mpa",
-    "stiffness_ratio", "friction_angle_deg", "beta_r", "rolling_law", "damping", "n_particles",
-    "sample_size_m", "confining_pressure_kpa", "target_porosity", "axial_strain_max",
-    "inertial_number", "preparation_renewal_steps", "shear_renewal_steps",
-)
+PARAMS = yc.MATERIAL_PARAMS + (
+    "n_particles", "sample_size_m", "confining_pressure_kpa", "target_porosity", "axial_strain_max",
+    "inertial_number", "preparation_renewal_steps", "shear_renewal_steps")
 
-# Preparation constants (part of the script version, not parameters).
+# Preparation constants (not parameters: changing one moves figures, a physics_version bump).
 COMPACTION_FRICTION_DEG = 30.0     # friction at the start of radius expansion
 FRICTION_DECAY = 0.7               # factor applied per friction-lowering step
 MIN_COMPACTION_FRICTION_DEG = 0.05  # below this: friction 0, last try
@@ -59,47 +51,22 @@ UNBALANCED_TOL = 0.01              # unbalanced force ratio at equilibrium
 N_RECORDS = 400                    # records evenly spaced in axial strain
 PREP_WEIGHT_IN_RUN = 0.25          # share of the progress bar for preparation
 
-t_start = time.time()
-progress = yc.Progress()
-warnings = []
-
-
-def warn(msg):
-    warnings.append(msg)
-    sys.stderr.write("grainlab warning: %s\n" % msg)
-    sys.stderr.flush()
-
-
 # ------------------------------------------------------------------ job
 
-job = yc.read_job(PARAMS)
-P = job["params"]
-MODE = job["mode"]
-OUT = job["output_dir"]
-SPECIMEN = job.get("specimen_path")
-os.makedirs(OUT, exist_ok=True)
+job = yc.Job(PARAMS, PREP_WEIGHT_IN_RUN)
+P = job.params
+warn = yc.warn
+find_engine = yc.find_engine
 
 N = int(P["n_particles"])
 SIGMA3 = float(P["confining_pressure_kpa"]) * 1e3
 RHO = float(P["particle_density_kg_m3"])
 E_N = float(P["normal_modulus_mpa"]) * 1e6
 if P["rolling_law"] not in ("paper", "yade"):
-    sys.stderr.write("rolling_law must be 'paper' or 'yade'\n")
-    sys.exit(yc.EXIT_BAD_INPUT)
+    yc.bad_input("rolling_law must be 'paper' or 'yade', got %r" % (P["rolling_law"],))
 if not P["sample_size_m"]:
     yc.bad_input("sample_size_m must be given (the service fills it)")
 SIZE = [float(v) for v in P["sample_size_m"]]
-PREP_KEY = job["specimen_key"]
-PREP_PARAMS = {k: P[k] for k in job["specimen_fields"]}
-
-# Fractions of the whole job covered by each part.
-will_prepare = (MODE == "prepare") or not (SPECIMEN and os.path.exists(SPECIMEN))
-if MODE == "prepare":
-    PREP_SPAN, SHEAR_SPAN = (0.0, 1.0), None
-elif will_prepare:
-    PREP_SPAN, SHEAR_SPAN = (0.0, PREP_WEIGHT_IN_RUN), (PREP_WEIGHT_IN_RUN, 1.0)
-else:
-    PREP_SPAN, SHEAR_SPAN = None, (0.0, 1.0)
 
 
 # -------------------------------------------------------------- shared state
@@ -112,6 +79,7 @@ class S:
     fric_deg = COMPACTION_FRICTION_DEG
     porosity0 = None
     diverged = None
+    error = None
     done = False
     wall_ids = list(range(6))
     sphere_ids = []
@@ -145,13 +113,6 @@ def wall_stresses():
     return sxx, syy, szz
 
 
-def find_engine(cls):
-    for e in O.engines:
-        if isinstance(e, cls):
-            return e
-    raise RuntimeError("no %s in O.engines" % cls.__name__)
-
-
 def check_divergence():
     """Sets S.diverged and pauses on NaN or escaping particles."""
     unb = utils.unbalancedForce() if O.interactions.countReal() > 0 else 1.0
@@ -179,10 +140,7 @@ def check_divergence():
 
 def build_scene():
     O.reset()
-    O.tags["grainlab_kind"] = "triaxial"
-    O.tags["grainlab_prep_key"] = PREP_KEY
-    O.tags["grainlab_script_format"] = yc.SCRIPT_FORMAT_VERSION
-    O.tags["grainlab_prep_params"] = json.dumps(PREP_PARAMS, sort_keys=True)
+    yc.tag_scene(job, "triaxial")
     wm = yc.wall_material(P)
     O.materials.append(wm)
     gm = yc.grain_material(P, COMPACTION_FRICTION_DEG, 0.0, label="grainlab_grains_prep")
@@ -310,13 +268,13 @@ def prepare():
     yc.run_renewing(lambda: S.stage == "prepared" or bool(S.diverged) or bool(S.error),
                     every=int(P["preparation_renewal_steps"]))
     if S.diverged:
-        die_diverged()
+        yc.die_diverged(S)
     triax = find_engine(TriaxialStressController)
     radii = np.array([O.bodies[i].shape.radius for i in S.sphere_ids])
     sx, sy, sz = wall_stresses()
     n = float(triax.porosity)
     target = float(P["target_porosity"])
-    if abs(n - target) > 0.005 and not any("target porosity" in w for w in warnings):
+    if abs(n - target) > 0.005 and not any("target porosity" in w for w in yc.WARNINGS):
         warn("porosity reached %.4f differs from target %.4f" % (n, target))
     r_mean = float(radii.mean())
     if abs(r_mean - float(P["mean_radius_m"])) > 0.1 * float(P["mean_radius_m"]):
@@ -324,7 +282,6 @@ def prepare():
              "mean_radius_m %.4g m (the box size and porosity fix the radius)"
              % (r_mean, float(P["mean_radius_m"])))
     info = {
-        "prep_key": PREP_KEY,
         "porosity": n,
         "target_porosity": target,
         "coordination_number": yc.sphere_coordination(len(S.sphere_ids), S.wall_ids),
@@ -340,34 +297,15 @@ def prepare():
         "sample_size_m": list(box_dims()),
         "iterations": int(O.iter),
         "simulated_time_s": float(O.time),
-        "wall_time_s": time.time() - t_start,
-        "warnings": list(warnings),
-        "yade_version": yc.yade_version(),
-        "prep_params": PREP_PARAMS,
+        "wall_time_s": time.time() - job.t_start,
     }
-    O.tags["grainlab_specimen_info"] = json.dumps(info, sort_keys=True)
-    if SPECIMEN:
-        yc.atomic_save_scene(SPECIMEN)
-    else:
-        warn("no specimen_path given: specimen not saved")
-    yc.atomic_write_json(os.path.join(OUT, "specimen.json"), info)
-    return info
+    return yc.save_prepared(job, info, "specimen")
 
 
 def load_specimen():
-    note = yc.renewal_warning(yc.load_scene(SPECIMEN))   # O.load, contacts laid out afresh
-    if note:
-        warn(note)
-    key = O.tags["grainlab_prep_key"] if "grainlab_prep_key" in O.tags.keys() else None
-    if key != PREP_KEY:
-        raise RuntimeError(
-            "specimen %s was prepared with other parameters (key %s, expected %s): %s"
-            % (SPECIMEN, key, PREP_KEY,
-               O.tags["grainlab_prep_params"] if "grainlab_prep_params" in O.tags.keys() else "?"))
-    S.sphere_ids = [b.id for b in O.bodies if isinstance(b.shape, Sphere)]
+    info, S.sphere_ids = yc.load_prepared(job, "specimen", "prepared")
     if len(S.sphere_ids) != N:
         raise RuntimeError("specimen holds %d spheres, expected %d" % (len(S.sphere_ids), N))
-    info = json.loads(O.tags["grainlab_specimen_info"])
     S.stage = "prepared"
     return info
 
@@ -470,64 +408,17 @@ def shear_tick():
 
 # --------------------------------------------------------- engine hooks
 
-def grainlab_tick():
-    try:
-        if S.phase == "prepare":
-            prep_tick()
-        else:
-            shear_tick()
-    except Exception:
-        S.error = traceback.format_exc()
-        O.pause()
-
-
-def grainlab_progress():
-    if S.phase == "prepare":
-        if PREP_SPAN is None:
-            return
-        a, b = PREP_SPAN
-        progress.emit(a + (b - a) * S.prep_fraction, "prepare", stage=S.stage)
-    else:
-        a, b = SHEAR_SPAN
-        ea = S.last_eps or 0.0
-        progress.emit(a + (b - a) * min(1.0, ea / float(P["axial_strain_max"])), "shear")
-
-
-S.error = None
-builtins_ns = __import__("builtins")
-builtins_ns.grainlab_tick = grainlab_tick
-builtins_ns.grainlab_progress = grainlab_progress
-
-
-def die_diverged():
-    sys.stderr.write("grainlab: simulation diverged at iteration %d (t=%.4g s): %s\n"
-                     % (O.iter, O.time, S.diverged))
-    sys.stderr.flush()
-    sys.exit(yc.EXIT_DIVERGED)
-
-
-def check_error():
-    if S.error:
-        sys.stderr.write(S.error)
-        raise RuntimeError("exception inside the simulation loop (traceback above)")
+yc.install_hooks(
+    globals(), S, grainlab_tick=yc.by_phase(S, prep_tick, shear_tick),
+    grainlab_progress=yc.progress_hook(job, S, "shear",
+                                       lambda: (S.last_eps or 0.0) / float(P["axial_strain_max"])))
 
 
 # ------------------------------------------------------------------- main
 
 def main():
-    if will_prepare:
-        timing = yc.PhaseTiming("prepare")
-        spec = prepare()
-        timing.dump()
-        check_error()
-        if MODE == "run" and SPECIMEN:
-            # shear from the file just written, exactly as a later case reusing
-            # the specimen will: both paths give bit-identical curves
-            spec = load_specimen()
-    else:
-        spec = load_specimen()
-    if MODE == "prepare":
-        progress.emit(1.0, "prepare", stage="done")
+    spec = yc.starting_specimen(job, S, prepare, load_specimen)
+    if spec is None:
         return 0
 
     start_shear()
@@ -535,9 +426,9 @@ def main():
     # the contacts made again every shear_renewal_steps, exactly (yade_common.run_renewing)
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=int(P["shear_renewal_steps"]))
     timing.dump()
-    check_error()
+    yc.check_error(S)
     if S.diverged:
-        die_diverged()
+        yc.die_diverged(S)
     if not S.done:
         raise RuntimeError("shear stopped before axial_strain_max")
 
@@ -573,42 +464,23 @@ def main():
         "shear_wall_time_s": wall,
         "particle_steps_per_s": N * n_iter / wall if wall > 0 else float("nan"),
         "time_step_s": float(O.dt),
-        "total_wall_time_s": time.time() - t_start,
-        "specimen_prepared_in_this_run": bool(will_prepare),
+        "total_wall_time_s": time.time() - job.t_start,
+        "specimen_prepared_in_this_run": bool(job.will_prepare),
     }
     if ip == len(q) - 1:
-        warnings.append("no peak before axial_strain_max: peak is the last record")
+        yc.WARNINGS.append("no peak before axial_strain_max: peak is the last record")
     out = {k: arrays[k] for k in ("axial_strain", "deviatoric_stress", "volumetric_strain",
                                   "mean_stress", "porosity", "coordination_number",
                                   "inertial_number", "unbalanced_force")}
     out.update({k: arrays[k] for k in ("lateral_strain_x", "lateral_strain_z", "time")})
-    yc.atomic_save_npz(os.path.join(OUT, "result.npz"), **out)
-    result = {
-        "attrs": attrs,
-        "warnings": list(dict.fromkeys(list(spec.get("warnings", [])) + warnings)),
-        "yade_version": yc.yade_version(),
-        "volumetric_strain_sign": "contraction_positive",
-        "axial_strain_definition": "engineering, 1 - h/h0 from the start of shear, "
-                                   "compression positive",
-        "volumetric_strain_definition": "1 - V/V0 from the start of shear "
-                                        "(contraction positive, dilation negative)",
-        "rolling_law": P["rolling_law"],
-        "specimen": spec,
-        "prep_key": PREP_KEY,
-        "script_sha256": yc.script_sha256(SCRIPT_PATH),
-    }
-    yc.atomic_write_json(os.path.join(OUT, "result.json"), result)
-    progress.emit(1.0, "shear")
+    yc.write_result(
+        job, out, attrs, spec,
+        volumetric_strain_sign="contraction_positive",
+        axial_strain_definition="engineering, 1 - h/h0 from the start of shear, compression positive",
+        volumetric_strain_definition="1 - V/V0 from the start of shear (contraction positive, dilation negative)",
+        specimen=spec)
+    job.progress.emit(1.0, "shear")
     return 0
 
 
-try:
-    rc = main()
-except SystemExit:
-    raise
-except BaseException:
-    traceback.print_exc()
-    sys.stderr.flush()
-    sys.exit(1)
-sys.stdout.flush()
-sys.exit(rc)
+yc.run_main(main)

@@ -11,11 +11,17 @@ from simulations import KINDS
 TEXT_ATTRS = {"layer_deposition_method", "scale_note"}  # strings: they have no unit
 
 
+def script_sources(kind) -> list[str]:
+    """The kind's entry script and the modules it is split into beside it (impact.py, impact_*.py)."""
+    folder, stem = kind.script_path.parent, kind.script_path.stem
+    return [p.read_text() for p in [kind.script_path, *sorted(folder.glob(f"{stem}_*.py"))]]
+
+
 def _reported(kind) -> tuple[set[str], set[str]]:
     """(array names, numeric scalar names) the kind's script writes, read from its source."""
     arrays: set[str] = set()
     scalars: set[str] = set()
-    for node in ast.walk(ast.parse(kind.script_path.read_text())):
+    for node in (n for source in script_sources(kind) for n in ast.walk(ast.parse(source))):
         if not isinstance(node, ast.Assign):
             continue
         target, value = ast.unparse(node.targets[0]), node.value

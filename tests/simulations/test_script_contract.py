@@ -18,8 +18,10 @@ from pathlib import Path
 import pytest
 
 from simulations import KINDS
-from simulations.base import SCRIPTS
+from simulations.base import SCRIPTS, MaterialParams
 from simulations.runner import child_env, command, write_job
+
+from .test_declared_units import script_sources
 
 # what the scripts may read from their environment: where to write the engines' timings
 # (bench/bench_profile.py), which cannot change a figure
@@ -77,12 +79,24 @@ def test_the_parser_sees_every_form_of_environment_read():
     assert [name for _, name in _environment_reads(ast.parse(source))] == ["A", "B", "C", None]
 
 
+def _assigned(path: Path, name: str) -> ast.expr:
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.Assign) and ast.unparse(node.targets[0]) == name:
+            return node.value
+    raise AssertionError(f"{path.name} assigns no {name}")
+
+
 def script_params(kind) -> tuple[str, ...]:
-    """The PARAMS name list of the kind's entry script, read from its source."""
-    for node in ast.parse(kind.script_path.read_text()).body:
-        if isinstance(node, ast.Assign) and ast.unparse(node.targets[0]) == "PARAMS":
-            return ast.literal_eval(node.value)
-    raise AssertionError(f"{kind.script_path.name} has no PARAMS")
+    """The PARAMS name list of the kind's entry script, read from its source: yade_common's
+    MATERIAL_PARAMS and the kind's own names."""
+    value = _assigned(kind.script_path, "PARAMS")
+    assert isinstance(value, ast.BinOp) and ast.unparse(value.left) == "yc.MATERIAL_PARAMS", ast.unparse(value)
+    return ast.literal_eval(_assigned(SCRIPTS / "yade_common.py", "MATERIAL_PARAMS")) + ast.literal_eval(value.right)
+
+
+def test_the_shared_name_list_is_the_material_parameters():
+    names = ast.literal_eval(_assigned(SCRIPTS / "yade_common.py", "MATERIAL_PARAMS"))
+    assert set(names) == set(MaterialParams.model_fields) and len(names) == len(set(names))
 
 
 @pytest.mark.parametrize("name", sorted(KINDS))
@@ -96,9 +110,9 @@ def test_the_script_reads_exactly_the_kinds_parameters(name):
 
 @pytest.mark.parametrize("name", sorted(KINDS))
 def test_the_scripts_hold_no_defaults_of_their_own(name):
-    source = KINDS[name].script_path.read_text()
-    for stale in ("DEFAULTS", "PREP_PARAMS = (", "LAYER_PARAMS = (", "params_key"):
-        assert stale not in source, stale
+    for source in script_sources(KINDS[name]):
+        for stale in ("DEFAULTS", "PREP_PARAMS", "LAYER_PARAMS", "params_key", "params.get(", "P.get("):
+            assert stale not in source, stale
 
 
 def test_the_job_file_carries_every_validated_parameter_and_the_specimen_key(tmp_path):

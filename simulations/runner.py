@@ -1,8 +1,9 @@
 """How a YADE child is invoked and how it talks back (a job file in, progress lines and arrays out).
 
 The child reads ``job.json`` (parameters come only through this data file, never
-through a command line or code) and writes ``result.npz`` + ``result.json`` (or
-``specimen.json`` when preparing) into its output folder.
+through a command line, code or its environment) and writes ``result.npz`` +
+``result.json`` (or ``specimen.json`` when preparing) into its output folder. The
+child's side of this protocol is simulations/scripts/yade_job.py.
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ Its phases live beside it: impact_case (the job, constants, shared state),
 impact_deposition and impact_layer (the layer), impact_ledger (the contact
 ledger), impact_run (the impact) and impact_analysis (the summary).
 
-Exit codes: yade_common.Job.
+Exit codes: yade_job.
 """
 
 import os
@@ -56,16 +56,17 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(sys._getframe().f_code.co_fil
 import numpy as np  # noqa: E402
 
 import yade_common as yc  # noqa: E402
+import yade_job as yj  # noqa: E402
 
 # The parameters the script reads: exactly simulations.ImpactParams' (tests/simulations/test_script_contract.py)
-PARAMS = yc.MATERIAL_PARAMS + (
+PARAMS = yj.MATERIAL_PARAMS + (
     "layer_size_m", "projectile_radius_m", "impact_velocity_m_s", "projectile_density_kg_m3", "duration_s",
     "deposition_method", "deposition_damping", "deposition_max_dt_pwave", "deposition_renewal_steps",
     "impact_max_dt_pwave", "impact_collider", "impact_renewal_steps", "contact_ledger_pass_after_fine_s",
     "record_interval_s", "fine_time_step_factor", "fine_phase_s")
 PREP_WEIGHT_IN_RUN = 0.5     # share of the progress bar for the deposition in "run"
 
-job = yc.Job(PARAMS, PREP_WEIGHT_IN_RUN)
+job = yj.Job(PARAMS, PREP_WEIGHT_IN_RUN)
 
 # the phase modules read the job as they are imported (impact_case)
 from impact_analysis import analyse  # noqa: E402
@@ -75,8 +76,8 @@ from impact_layer import load_layer, prepare  # noqa: E402
 from impact_ledger import ContactLedger, renew_during_impact  # noqa: E402
 from impact_run import R, impact_tick, impulse_tick, start_impact  # noqa: E402
 
-yc.install_hooks(globals(), S, grainlab_tick=yc.by_phase(S, prep_tick, impact_tick), grainlab_impulse=impulse_tick,
-                 grainlab_progress=yc.progress_hook(job, S, "impact",
+yj.install_hooks(globals(), S, grainlab_tick=yj.by_phase(S, prep_tick, impact_tick), grainlab_impulse=impulse_tick,
+                 grainlab_progress=yj.progress_hook(job, S, "impact",
                                                     lambda: (O.time - (R.t0 or 0.0)) / float(P["duration_s"])))
 
 OUTPUT_NAMES = ("time", "projectile_force_z", "projectile_velocity_z", "projectile_penetration",
@@ -87,26 +88,26 @@ OUTPUT_NAMES = ("time", "projectile_force_z", "projectile_velocity_z", "projecti
 
 
 def main():
-    layer = yc.starting_specimen(job, S, prepare, load_layer, lambda: {"particles": len(S.sphere_ids)})
+    layer = yj.starting_specimen(job, S, prepare, load_layer, lambda: {"particles": len(S.sphere_ids)})
     if layer is None:
         return 0
 
     start_impact()
     timing = R.timing = yc.PhaseTiming("impact")
     O.run(1, True)       # forces are not saved with the layer: one step, then the
-    yc.check_error(S)    # reference record (E(0), static F_bot)
+    yj.check_error(S)    # reference record (E(0), static F_bot)
     impact_tick()
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=IMPACT_RENEW_EVERY,
                     renew=renew_during_impact)
     timing.dump(particles=len(S.sphere_ids), ledger_wall_s=ContactLedger.wall)
-    yc.check_error(S)
+    yj.check_error(S)
     if S.diverged:
-        yc.die_diverged(S)
+        yj.die_diverged(S)
     if not S.done:
         raise RuntimeError("impact stopped before the projectile came to rest or duration_s")
     arrays = {k: np.asarray(R.rec[k], dtype=np.float64) for k in OUTPUT_NAMES}
     attrs = analyse(arrays, layer)
-    yc.write_result(job, arrays, attrs, layer, layer=layer, sign_conventions={
+    yj.write_result(job, arrays, attrs, layer, layer=layer, sign_conventions={
         "projectile_force_z": "contact force on the projectile, positive up, gravity excluded",
         "bottom_force_z": "force of the layer on the bottom, positive downwards (compression)",
         "projectile_penetration": "z at first contact minus z, positive downwards",
@@ -115,4 +116,4 @@ def main():
     return 0
 
 
-yc.run_main(main)
+yj.run_main(main)

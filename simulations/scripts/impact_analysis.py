@@ -5,6 +5,7 @@ import time
 import numpy as np
 
 import yade_common as yc
+import yade_job as yj
 from yade import *  # noqa: F401,F403  (O, the engines and materials)
 from yade import pack, utils  # noqa: F401
 from impact_case import CONTACT_PASS_AFTER_FINE_S, CONTACT_PASS_S, FINE_DT_FACTOR, FINE_DT_S, G, P, V0, S, job
@@ -104,10 +105,10 @@ def analyse(a, layer):
         "layer_deposited_in_this_run": bool(job.will_prepare),
     }
     if not R.at_rest:
-        yc.WARNINGS.append("projectile not at rest at duration_s = %.3g s (|v_z| = %.3g m/s): "
+        yj.WARNINGS.append("projectile not at rest at duration_s = %.3g s (|v_z| = %.3g m/s): "
                         "final_penetration is the position at the end" % (t_end, abs(v_end)))
     if getattr(R, "bending_nan", False):
-        yc.WARNINGS.append("bending elastic energy was NaN at some records and left out of E")
+        yj.WARNINGS.append("bending elastic energy was NaN at some records and left out of E")
     if layer.get("smaller_than_paper", True):
-        yc.WARNINGS.append(layer.get("scale_note", "layer smaller than the paper's"))
+        yj.WARNINGS.append(layer.get("scale_note", "layer smaller than the paper's"))
     return attrs

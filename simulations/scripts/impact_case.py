@@ -1,6 +1,6 @@
 """The impact case's job, constants and shared state: what every phase module reads.
 
-Imported by simulations/scripts/impact.py once it has read the job (yade_common.Job), so its
+Imported by simulations/scripts/impact.py once it has read the job (yade_job.Job), so its
 values exist when the phase modules (impact_deposition, impact_layer, impact_ledger,
 impact_run, impact_analysis) import them.
 """
@@ -8,10 +8,11 @@ impact_run, impact_analysis) import them.
 import math
 
 import yade_common as yc
+import yade_job as yj
 from yade import *  # noqa: F401,F403  (O, the engines and materials)
 from yade import pack, utils  # noqa: F401
 
-job = yc.Job.current
+job = yj.Job.current
 P = job.params
 
 G = 9.81
@@ -64,9 +65,9 @@ FINE_DT_S = float(P["fine_phase_s"])
 #   per step, a first-order error in dt that is large while grains slide at metres per
 #   second (IMPACT.md, "Energy")
 if P["rolling_law"] not in ("paper", "yade"):
-    yc.bad_input("rolling_law must be 'paper' or 'yade', got %r" % (P["rolling_law"],))
+    yj.bad_input("rolling_law must be 'paper' or 'yade', got %r" % (P["rolling_law"],))
 if P["deposition_method"] not in ("accelerated", "plain", "packed"):
-    yc.bad_input("deposition_method must be 'accelerated', 'plain' or 'packed', got %r" % (P["deposition_method"],))
+    yj.bad_input("deposition_method must be 'accelerated', 'plain' or 'packed', got %r" % (P["deposition_method"],))
 # the time step's caps, x PWaveTimeStep: below them the stepper decides (bench/README.md,
 # "The deposition's time step", "The impact's time step")
 DEPOSITION_MAX_DT_PWAVE = float(P["deposition_max_dt_pwave"])

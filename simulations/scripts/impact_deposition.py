@@ -10,6 +10,7 @@ import time
 import numpy as np
 
 import yade_common as yc
+import yade_job as yj
 from yade import *  # noqa: F401,F403  (O, the engines and materials)
 from yade import pack, utils  # noqa: F401
 from yade.minieigenHP import Vector3
@@ -38,7 +39,7 @@ def packed_layer():
 def build_scene():
     packed = packed_layer() if P["deposition_method"] == "packed" else None
     O.reset()
-    yc.tag_scene(job, "impact")
+    yj.tag_scene(job, "impact")
     wm = wall_material()
     O.materials.append(wm)
     friction = PACK_FRICTION_DEG if packed is not None else 0.0
@@ -176,7 +177,7 @@ def prep_tick():
         settled = min(slowdown("settle_" + name, *vb) for name, vb in crit.items())
         S.prep_fraction = max(S.prep_fraction, 0.6 + 0.4 * settled)
     if O.time > DEPOSITION_MAX_TIME_S and not rest:
-        yc.warn("deposition not at rest after %.0f s of simulated time (unbalanced %.3g, rms speed "
+        yj.warn("deposition not at rest after %.0f s of simulated time (unbalanced %.3g, rms speed "
              "%.3g m/s): layer kept as it is" % (O.time, unb, v_rms))
         rest = True
     if not rest or since < 0.05:
@@ -213,7 +214,7 @@ def trim():
     cut = H
     zc = np.array([O.bodies[i].state.pos[2] for i in S.sphere_ids])
     if zc.max() < cut:
-        yc.warn("the deposited layer (top centre at %.3f m) is lower than layer_size_m[2] - R_m = "
+        yj.warn("the deposited layer (top centre at %.3f m) is lower than layer_size_m[2] - R_m = "
              "%.3f m: nothing trimmed" % (zc.max(), cut))
         return
     remove = [i for i, z in zip(S.sphere_ids, zc) if z > cut]

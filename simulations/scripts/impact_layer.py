@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 import yade_common as yc
+import yade_job as yj
 from yade import *  # noqa: F401,F403  (O, the engines and materials)
 from yade import pack, utils  # noqa: F401
 from yade.minieigenHP import Vector3
@@ -51,9 +52,9 @@ def prepare():
     S.trimmed = 0
     yc.run_renewing(lambda: S.stage == "deposited" or bool(S.diverged) or bool(S.error),
                     every=int(P["deposition_renewal_steps"]))
-    yc.check_error(S)
+    yj.check_error(S)
     if S.diverged:
-        yc.die_diverged(S)
+        yj.die_diverged(S)
     radii = np.array([O.bodies[i].shape.radius for i in S.sphere_ids])
     depth, rough = surface_profile()
     n_inner = layer_porosity(depth)
@@ -64,7 +65,7 @@ def prepare():
     unb, v_rms = layer_state()
     dep_wall = time.time() - job.t_start
     if abs(depth - H) > 0.05 * H:
-        yc.warn("layer depth obtained %.3f m differs from layer_size_m[2] = %.3f m by more than 5 %%"
+        yj.warn("layer depth obtained %.3f m differs from layer_size_m[2] = %.3f m by more than 5 %%"
              % (depth, H))
     paper = tuple(PAPER_LAYER)
     smaller = LX * LY * H < 0.99 * paper[0] * paper[1] * paper[2]
@@ -106,11 +107,11 @@ def prepare():
                        "20 x 20 x 3.89 m (200,000 particles): same particle size, smaller extent"
                        % (LX, LY, H, len(S.sphere_ids))) if smaller else "paper scale",
     }
-    return yc.save_prepared(job, info, "layer")
+    return yj.save_prepared(job, info, "layer")
 
 
 def load_layer():
-    info, S.sphere_ids = yc.load_prepared(job, "layer", "deposited")
+    info, S.sphere_ids = yj.load_prepared(job, "layer", "deposited")
     if len(S.sphere_ids) != int(info["particle_count"]):
         raise RuntimeError("layer holds %d spheres, its record says %d"
                            % (len(S.sphere_ids), info["particle_count"]))

@@ -21,7 +21,7 @@ parameters it depends on (specimen_key, specimen_fields: the service's). Those
 not among them (friction_angle_deg, beta_r, rolling_law, axial_strain_max,
 inertial_number, shear_renewal_steps) apply after the specimen is built/loaded.
 
-Exit codes: yade_common.Job.
+Exit codes: yade_job.
 """
 
 import math
@@ -35,10 +35,11 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(sys._getframe().f_code.co_fil
 import numpy as np  # noqa: E402
 
 import yade_common as yc  # noqa: E402
+import yade_job as yj  # noqa: E402
 from yade import pack  # noqa: E402
 
 # The parameters the script reads: exactly simulations.TriaxialParams' (tests/simulations/test_script_contract.py)
-PARAMS = yc.MATERIAL_PARAMS + (
+PARAMS = yj.MATERIAL_PARAMS + (
     "n_particles", "sample_size_m", "confining_pressure_kpa", "target_porosity", "axial_strain_max",
     "inertial_number", "preparation_renewal_steps", "shear_renewal_steps")
 
@@ -53,9 +54,9 @@ PREP_WEIGHT_IN_RUN = 0.25          # share of the progress bar for preparation
 
 # ------------------------------------------------------------------ job
 
-job = yc.Job(PARAMS, PREP_WEIGHT_IN_RUN)
+job = yj.Job(PARAMS, PREP_WEIGHT_IN_RUN)
 P = job.params
-warn = yc.warn
+warn = yj.warn
 find_engine = yc.find_engine
 
 N = int(P["n_particles"])
@@ -63,9 +64,9 @@ SIGMA3 = float(P["confining_pressure_kpa"]) * 1e3
 RHO = float(P["particle_density_kg_m3"])
 E_N = float(P["normal_modulus_mpa"]) * 1e6
 if P["rolling_law"] not in ("paper", "yade"):
-    yc.bad_input("rolling_law must be 'paper' or 'yade', got %r" % (P["rolling_law"],))
+    yj.bad_input("rolling_law must be 'paper' or 'yade', got %r" % (P["rolling_law"],))
 if not P["sample_size_m"]:
-    yc.bad_input("sample_size_m must be given (the service fills it)")
+    yj.bad_input("sample_size_m must be given (the service fills it)")
 SIZE = [float(v) for v in P["sample_size_m"]]
 
 
@@ -140,7 +141,7 @@ def check_divergence():
 
 def build_scene():
     O.reset()
-    yc.tag_scene(job, "triaxial")
+    yj.tag_scene(job, "triaxial")
     wm = yc.wall_material(P)
     O.materials.append(wm)
     gm = yc.grain_material(P, COMPACTION_FRICTION_DEG, 0.0, label="grainlab_grains_prep")
@@ -268,13 +269,13 @@ def prepare():
     yc.run_renewing(lambda: S.stage == "prepared" or bool(S.diverged) or bool(S.error),
                     every=int(P["preparation_renewal_steps"]))
     if S.diverged:
-        yc.die_diverged(S)
+        yj.die_diverged(S)
     triax = find_engine(TriaxialStressController)
     radii = np.array([O.bodies[i].shape.radius for i in S.sphere_ids])
     sx, sy, sz = wall_stresses()
     n = float(triax.porosity)
     target = float(P["target_porosity"])
-    if abs(n - target) > 0.005 and not any("target porosity" in w for w in yc.WARNINGS):
+    if abs(n - target) > 0.005 and not any("target porosity" in w for w in yj.WARNINGS):
         warn("porosity reached %.4f differs from target %.4f" % (n, target))
     r_mean = float(radii.mean())
     if abs(r_mean - float(P["mean_radius_m"])) > 0.1 * float(P["mean_radius_m"]):
@@ -299,11 +300,11 @@ def prepare():
         "simulated_time_s": float(O.time),
         "wall_time_s": time.time() - job.t_start,
     }
-    return yc.save_prepared(job, info, "specimen")
+    return yj.save_prepared(job, info, "specimen")
 
 
 def load_specimen():
-    info, S.sphere_ids = yc.load_prepared(job, "specimen", "prepared")
+    info, S.sphere_ids = yj.load_prepared(job, "specimen", "prepared")
     if len(S.sphere_ids) != N:
         raise RuntimeError("specimen holds %d spheres, expected %d" % (len(S.sphere_ids), N))
     S.stage = "prepared"
@@ -408,16 +409,16 @@ def shear_tick():
 
 # --------------------------------------------------------- engine hooks
 
-yc.install_hooks(
-    globals(), S, grainlab_tick=yc.by_phase(S, prep_tick, shear_tick),
-    grainlab_progress=yc.progress_hook(job, S, "shear",
+yj.install_hooks(
+    globals(), S, grainlab_tick=yj.by_phase(S, prep_tick, shear_tick),
+    grainlab_progress=yj.progress_hook(job, S, "shear",
                                        lambda: (S.last_eps or 0.0) / float(P["axial_strain_max"])))
 
 
 # ------------------------------------------------------------------- main
 
 def main():
-    spec = yc.starting_specimen(job, S, prepare, load_specimen)
+    spec = yj.starting_specimen(job, S, prepare, load_specimen)
     if spec is None:
         return 0
 
@@ -426,9 +427,9 @@ def main():
     # the contacts made again every shear_renewal_steps, exactly (yade_common.run_renewing)
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=int(P["shear_renewal_steps"]))
     timing.dump()
-    yc.check_error(S)
+    yj.check_error(S)
     if S.diverged:
-        yc.die_diverged(S)
+        yj.die_diverged(S)
     if not S.done:
         raise RuntimeError("shear stopped before axial_strain_max")
 
@@ -468,12 +469,12 @@ def main():
         "specimen_prepared_in_this_run": bool(job.will_prepare),
     }
     if ip == len(q) - 1:
-        yc.WARNINGS.append("no peak before axial_strain_max: peak is the last record")
+        yj.WARNINGS.append("no peak before axial_strain_max: peak is the last record")
     out = {k: arrays[k] for k in ("axial_strain", "deviatoric_stress", "volumetric_strain",
                                   "mean_stress", "porosity", "coordination_number",
                                   "inertial_number", "unbalanced_force")}
     out.update({k: arrays[k] for k in ("lateral_strain_x", "lateral_strain_z", "time")})
-    yc.write_result(
+    yj.write_result(
         job, out, attrs, spec,
         volumetric_strain_sign="contraction_positive",
         axial_strain_definition="engineering, 1 - h/h0 from the start of shear, compression positive",
@@ -483,4 +484,4 @@ def main():
     return 0
 
 
-yc.run_main(main)
+yj.run_main(main)

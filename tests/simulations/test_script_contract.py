@@ -28,7 +28,7 @@ from .test_declared_units import script_sources
 ALLOWED_ENVIRONMENT = {"GRAINLAB_TIMING"}
 # GRAINLAB_ names a script may spell: the timing file's variable and the progress lines' prefix
 ALLOWED_NAMES = ALLOWED_ENVIRONMENT | {"GRAINLAB_PROGRESS"}
-EXIT_BAD_INPUT = 2   # yade_common.EXIT_BAD_INPUT
+EXIT_BAD_INPUT = 2   # yade_job.EXIT_BAD_INPUT
 
 
 def script_files() -> list[Path]:
@@ -87,15 +87,15 @@ def _assigned(path: Path, name: str) -> ast.expr:
 
 
 def script_params(kind) -> tuple[str, ...]:
-    """The PARAMS name list of the kind's entry script, read from its source: yade_common's
+    """The PARAMS name list of the kind's entry script, read from its source: yade_job's
     MATERIAL_PARAMS and the kind's own names."""
     value = _assigned(kind.script_path, "PARAMS")
-    assert isinstance(value, ast.BinOp) and ast.unparse(value.left) == "yc.MATERIAL_PARAMS", ast.unparse(value)
-    return ast.literal_eval(_assigned(SCRIPTS / "yade_common.py", "MATERIAL_PARAMS")) + ast.literal_eval(value.right)
+    assert isinstance(value, ast.BinOp) and ast.unparse(value.left) == "yj.MATERIAL_PARAMS", ast.unparse(value)
+    return ast.literal_eval(_assigned(SCRIPTS / "yade_job.py", "MATERIAL_PARAMS")) + ast.literal_eval(value.right)
 
 
 def test_the_shared_name_list_is_the_material_parameters():
-    names = ast.literal_eval(_assigned(SCRIPTS / "yade_common.py", "MATERIAL_PARAMS"))
+    names = ast.literal_eval(_assigned(SCRIPTS / "yade_job.py", "MATERIAL_PARAMS"))
     assert set(names) == set(MaterialParams.model_fields) and len(names) == len(set(names))
 
 

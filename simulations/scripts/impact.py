@@ -70,7 +70,7 @@ job = yj.Job(PARAMS, PREP_WEIGHT_IN_RUN)
 
 # the phase modules read the job as they are imported (impact_case)
 from impact_analysis import analyse  # noqa: E402
-from impact_case import IMPACT_RENEW_EVERY, P, S  # noqa: E402
+from impact_case import IMPACT_RENEWAL_STEPS, P, S  # noqa: E402
 from impact_deposition import prep_tick  # noqa: E402
 from impact_layer import load_layer, prepare  # noqa: E402
 from impact_ledger import ContactLedger, renew_during_impact  # noqa: E402
@@ -97,7 +97,7 @@ def main():
     O.run(1, True)       # forces are not saved with the layer: one step, then the
     yj.check_error(S)    # reference record (E(0), static F_bot)
     impact_tick()
-    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=IMPACT_RENEW_EVERY,
+    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=IMPACT_RENEWAL_STEPS,
                     renew=renew_during_impact)
     timing.dump(particles=len(S.sphere_ids), ledger_wall_s=ContactLedger.wall)
     yj.check_error(S)

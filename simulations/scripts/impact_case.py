@@ -76,7 +76,7 @@ IMPACT_MAX_DT_PWAVE = float(P["impact_max_dt_pwave"])
 CONTACT_PASS_AFTER_FINE_S = float(P["contact_ledger_pass_after_fine_s"])
 # the contacts made again every this many steps during the impact (0: never), the contact
 # ledger passing before and taking the new contact objects after (yade_common.run_renewing)
-IMPACT_RENEW_EVERY = int(P["impact_renewal_steps"])
+IMPACT_RENEWAL_STEPS = int(P["impact_renewal_steps"])
 IMPACT_COLLIDER = P["impact_collider"]
 
 LX, LY, H = [float(v) for v in P["layer_size_m"]]

@@ -269,7 +269,7 @@ def load_scene(path):
     """O.load, then every contact made again, with its state: the same scene, faster.
 
     A scene read back by O.load steps 1.5-2.3 times slower than the same scene
-    once its contacts are made again (bench_scaling --compare-load; 10,000 grains: 24-30
+    once its contacts are made again (bench/README.md, "Cost growth"; 10,000 grains: 24-30
     ms per step against 11-13). The slow part is the interaction loop, the time
     going into reading the contacts from memory, so the contacts as the archive
     lays them out are the suspect; we did not dig further.

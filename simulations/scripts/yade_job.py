@@ -53,8 +53,13 @@ def read_job(names, argv=None):
     if not args:
         sys.stderr.write("usage: yade -n -x %s <job.json>\n" % argv[0])
         sys.exit(EXIT_BAD_INPUT)
-    with open(args[0]) as f:
-        job = json.load(f)
+    try:
+        with open(args[0]) as f:
+            job = json.load(f)
+    except (OSError, ValueError) as exc:
+        bad_input("cannot read %s: %s" % (args[0], exc))
+    if not isinstance(job, dict) or not isinstance(job.get("params"), dict):
+        bad_input("%s is not a job: an object with a params object is expected" % args[0])
     for key in ("params",) + JOB_KEYS:
         if key not in job:
             bad_input("%s lacks %r" % (args[0], key))

@@ -169,3 +169,13 @@ def test_a_job_with_an_unknown_parameter_is_refused_naming_it(name, tmp_path):
     assert proc.returncode == EXIT_BAD_INPUT, proc.stderr[-2000:]
     assert "'time_step_factor', which this script does not know" in proc.stderr, proc.stderr[-2000:]
     assert not (Path(job["output_dir"]) / "result.json").exists()
+
+
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
+def test_a_job_file_that_is_not_json_is_refused(tmp_path):
+    kind = KINDS["triaxial"]
+    path = tmp_path / "job.json"
+    path.write_text('{"params": {')
+    proc = subprocess.run(command(kind=kind, job_path=path), env=child_env(), capture_output=True, text=True,
+                          timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode == EXIT_BAD_INPUT and "cannot read" in proc.stderr, proc.stderr[-2000:]

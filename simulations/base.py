@@ -64,6 +64,18 @@ def unit(u: str, symbol: str = "") -> dict[str, Any]:
     return extra
 
 
+# the longest period between two contact renewals, in time steps
+RENEWAL_STEPS_MAX = 1_000_000
+
+
+def renewal_steps(default: int, during: str, more: str = "") -> Any:
+    """A parameter: the time steps between two renewals of the contacts `during` a phase (0: none)."""
+    return Field(default, ge=0, le=RENEWAL_STEPS_MAX, json_schema_extra=unit("1"), description=(
+        f"Time steps between two renewals of the contacts {during}: every contact is made again with its "
+        f"forces and moments, which keeps a long run from slowing down and changes its figures by round-off "
+        f"only; 0: none.{more} bench/README.md, \"Cost growth\"."))
+
+
 class MaterialParams(BaseModel):
     """The contact law and grains shared by every case kind (paper's Table 1 as defaults)."""
 

@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from .base import CaseKind, MaterialParams, Variable, unit
+from .base import CaseKind, MaterialParams, Variable, renewal_steps, unit
 
 # The paper's layer: 200,000 particles of mean radius 0.1 m in 20 m × 20 m × 3.89 m.
 PAPER_LAYER_M = (20.0, 20.0, 3.89)
@@ -26,8 +26,15 @@ DEPOSITION_DAMPING = {"packed": 0.1, "accelerated": 0.7, "plain": 0.7}
 # deposition_max_dt_pwave when not given, by deposition_method (bench/README.md, "The
 # deposition's time step")
 DEPOSITION_MAX_DT_PWAVE = {"packed": 1.0, "accelerated": 0.5, "plain": 0.5}
-# what a contact renewal period may be, in time steps (0: none)
-RENEWAL_STEPS_MAX = 1_000_000
+# the deposition's settings whose default follows deposition_method (ImpactParams._fits)
+BY_METHOD = {"deposition_damping": DEPOSITION_DAMPING, "deposition_max_dt_pwave": DEPOSITION_MAX_DT_PWAVE}
+
+
+def by_method(name: str, low: float, high: float, description: str):
+    """A deposition setting in [low, high] whose default is BY_METHOD's for the method given
+    (the schema shows the default method's, 'packed')."""
+    return Field(BY_METHOD[name]["packed"], ge=low, le=high, description=description,
+                 json_schema_extra=unit("1"))
 
 
 def estimated_particles(layer_size_m: list[float], mean_radius_m: float, radius_spread: float) -> int:
@@ -75,27 +82,19 @@ class ImpactParams(MaterialParams):
                     "frictionless cloud falling under 10 g, trimmed, settled under g (denser: "
                     "about 1640 kg/m³). 'plain': a loose frictionless cloud falling under g "
                     "(the reference, slowest).")
-    deposition_damping: float = Field(
-        DEPOSITION_DAMPING["packed"], ge=0.0, le=0.95,
-        description="Local damping during the deposition only. When not given: 0.1 for 'packed' "
-                    "(the tiled packing flows into its gaps 2.4x sooner than at 0.7, to the same "
-                    "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
-                    "0.1 leaves bouncing longer and packs denser).",
-        json_schema_extra=unit("1"))
-    deposition_max_dt_pwave: float = Field(
-        DEPOSITION_MAX_DT_PWAVE["packed"], ge=0.05, le=2.0,
-        description="Largest time step of the deposition, as a multiple of the P-wave time step; "
-                    "below it YADE's stiffness-based stepper decides. When not given: 1 for 'packed' "
-                    "(a dense packing that hardly falls), 0.5 for 'accelerated' and 'plain' (clouds "
-                    "whose grains meet fast). Measured in bench/README.md, \"The deposition's time step\".",
-        json_schema_extra=unit("1"))
-    deposition_renewal_steps: int = Field(
-        2000, ge=0, le=RENEWAL_STEPS_MAX,
-        description="Time steps between two renewals of the contacts during the deposition: every "
-                    "contact is made again with its forces and moments, which keeps a long run from "
-                    "slowing down and changes its figures by round-off only; 0: none. bench/README.md, "
-                    "\"Cost growth\".",
-        json_schema_extra=unit("1"))
+    deposition_damping: float = by_method(
+        "deposition_damping", 0.0, 0.95,
+        "Local damping during the deposition only. When not given: 0.1 for 'packed' "
+        "(the tiled packing flows into its gaps 2.4x sooner than at 0.7, to the same "
+        "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
+        "0.1 leaves bouncing longer and packs denser).")
+    deposition_max_dt_pwave: float = by_method(
+        "deposition_max_dt_pwave", 0.05, 2.0,
+        "Largest time step of the deposition, as a multiple of the P-wave time step; below it "
+        "YADE's stiffness-based stepper decides. When not given: 1 for 'packed' (a dense packing "
+        "that hardly falls), 0.5 for 'accelerated' and 'plain' (clouds whose grains meet fast). "
+        "Measured in bench/README.md, \"The deposition's time step\".")
+    deposition_renewal_steps: int = renewal_steps(2000, "during the deposition")
     impact_max_dt_pwave: float = Field(
         1.0, ge=0.05, le=2.0,
         description="Largest time step of the impact, as a multiple of the P-wave time step (and never "
@@ -108,12 +107,10 @@ class ImpactParams(MaterialParams):
                     "tenth of the smallest radius, the same for all; 'yade': YADE's default, each grain's "
                     "fitted to its speed. It decides only when the collider sorts again, not which "
                     "contacts exist. bench/README.md, \"The collider during an impact\".")
-    impact_renewal_steps: int = Field(
-        0, ge=0, le=RENEWAL_STEPS_MAX,
-        description="Time steps between two renewals of the contacts during the impact (the contact "
-                    "ledger passes just before each); 0: none, the default, as an impact does not slow "
-                    "down along its steps. bench/README.md, \"Renewing the contacts during an impact\".",
-        json_schema_extra=unit("1"))
+    impact_renewal_steps: int = renewal_steps(
+        0, "during the impact (the contact ledger passes just before each)",
+        " The default is 0: an impact does not slow down along its steps (bench/README.md, \"Renewing the "
+        "contacts during an impact\").")
     contact_ledger_pass_after_fine_s: float = Field(
         1.5e-3, ge=1e-5, le=0.05,
         description="Simulated time between two passes of the contact ledger after the fine phase "
@@ -141,10 +138,9 @@ class ImpactParams(MaterialParams):
 
     @model_validator(mode="after")
     def _fits(self) -> "ImpactParams":
-        if "deposition_damping" not in self.model_fields_set:
-            self.deposition_damping = DEPOSITION_DAMPING[self.deposition_method]
-        if "deposition_max_dt_pwave" not in self.model_fields_set:
-            self.deposition_max_dt_pwave = DEPOSITION_MAX_DT_PWAVE[self.deposition_method]
+        for name, values in BY_METHOD.items():
+            if name not in self.model_fields_set:
+                setattr(self, name, values[self.deposition_method])
         lx, ly, h = self.layer_size_m
         d = 2.0 * self.mean_radius_m
         if h < 4.0 * d:

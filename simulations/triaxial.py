@@ -7,7 +7,7 @@ from typing import Annotated
 
 from pydantic import Field, ValidationError, model_validator
 
-from .base import CaseKind, MaterialParams, Variable, error_detail, unit
+from .base import CaseKind, MaterialParams, Variable, error_detail, renewal_steps, unit
 
 # The paper's specimen: 10,000 particles of mean radius 0.1 m in 2.9 m × 5.8 m × 2.9 m (y is axial).
 PAPER_BOX_M = (2.9, 5.8, 2.9)
@@ -21,10 +21,6 @@ Length = Annotated[float, Field(gt=BOX_LOW_M, le=BOX_HIGH_M)]
 # from the paper's implies over the allowed porosities and spreads: the paper's own box is
 # admitted (simulations/TRIAXIAL.md).
 RADIUS_TOLERANCE = 0.25
-# what a contact renewal period may be, in time steps (0: none)
-RENEWAL_STEPS_MAX = 1_000_000
-RENEWAL = ("every contact is made again with its forces and moments, which keeps a long run from slowing "
-           "down and changes its figures by round-off only; 0: none. bench/README.md, \"Cost growth\".")
 
 
 def grains_volume_m3(n_particles: int, mean_radius_m: float, radius_spread: float) -> float:
@@ -60,14 +56,8 @@ class TriaxialParams(MaterialParams):
     inertial_number: float = Field(1e-3, ge=1e-6, le=1e-2,
                                    description="I = ε̇·d·√(ρ/p): sets the axial strain rate (quasi-static ≤ 1e-3).",
                                    json_schema_extra=unit("1", "I"))
-    preparation_renewal_steps: int = Field(
-        2000, ge=0, le=RENEWAL_STEPS_MAX,
-        description="Time steps between two renewals of the contacts while the specimen is prepared: "
-                    + RENEWAL, json_schema_extra=unit("1"))
-    shear_renewal_steps: int = Field(
-        2000, ge=0, le=RENEWAL_STEPS_MAX,
-        description="Time steps between two renewals of the contacts during the shear: " + RENEWAL,
-        json_schema_extra=unit("1"))
+    preparation_renewal_steps: int = renewal_steps(2000, "while the specimen is prepared")
+    shear_renewal_steps: int = renewal_steps(2000, "during the shear")
 
     @model_validator(mode="after")
     def _fill_box(self) -> "TriaxialParams":

@@ -6,7 +6,8 @@ Run by the worker as::
     yade -n -j <threads> -x simulations/scripts/impact.py <job.json>
 
 job.json: {"kind": "impact", "params": {...}, "specimen_path": "...",
-"mode": "prepare" | "run", "output_dir": "..."}.
+"mode": "prepare" | "run", "output_dir": "...", "specimen_key": "...",
+"specimen_fields": [...]} (simulations/runner.write_job).
 
 mode "prepare": deposit the layer (frictionless, no rolling stiffness) in a box
     with a rigid smooth bottom and smooth lateral walls, until it is at rest;

@@ -5,7 +5,8 @@ Run by the worker as::
     yade -n -j <threads> -x simulations/scripts/triaxial.py <job.json>
 
 job.json: {"kind": "triaxial", "params": {...}, "specimen_path": "...",
-"mode": "prepare" | "run", "output_dir": "..."}.
+"mode": "prepare" | "run", "output_dir": "...", "specimen_key": "...",
+"specimen_fields": [...]} (simulations/runner.write_job).
 
 mode "prepare": cloud -> radius expansion to sigma3 (internal compaction,
     compaction friction lowered step by step until target porosity) ->

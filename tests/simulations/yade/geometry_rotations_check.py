@@ -13,32 +13,16 @@ import sys
 # this file is tests/simulations/yade/: the scripts are in simulations/scripts/
 HERE = os.path.dirname(os.path.abspath(sys._getframe().f_code.co_filename))
 sys.path.insert(0, os.path.join(HERE, "..", "..", "..", "simulations", "scripts"))
+sys.path.insert(0, HERE)
 import yade_common as yc  # noqa: E402
-from yade import pack  # noqa: E402
+from heap import heap  # noqa: E402
 
 out = sys.argv[1]
 STEPS = 6000
 
 
 def run(geometry, incremental=True):
-    O.reset()
-    mat = CohFrictMat(young=1e8, poisson=0.3, frictionAngle=0.5, density=2600, alphaKr=0.5, alphaKtw=0,
-                      momentRotationLaw=True, etaRoll=-1, etaTwist=-1, isCohesive=False)
-    O.materials.append(mat)
-    O.bodies.append(utils.aabbWalls([(0, 0, 0), (1, 1, 1)], thickness=0.05, material=mat))
-    sp = pack.SpherePack()
-    sp.makeCloud((0, 0, 0), (1, 1, 1), 0.05, 0.25, 300, False, -1, seed=1)
-    sp.toSimulation(material=mat)
-    O.engines = [
-        ForceResetter(),
-        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()]),
-        InteractionLoop([geometry, Ig2_Box_Sphere_ScGeom6D()],
-                        [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
-                        [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(always_use_moment_law=True,
-                                                                   useIncrementalForm=incremental)]),
-        NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81)),
-    ]
-    O.dt = 0.5 * utils.PWaveTimeStep()
+    heap(300, 1.0, geometry, incremental)
     O.run(STEPS, True)
     moments = sum(1 for i in O.interactions if i.isReal and i.phys.moment_bending.norm() > 0)
     state = [tuple(float(x) for v in (b.state.pos, b.state.vel, b.state.angVel, O.forces.f(b.id), O.forces.t(b.id))

@@ -13,27 +13,13 @@ import sys
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "..", "..", "..",
                                 "simulations", "scripts"))
 import yade_common as yc  # noqa: E402
-from yade import pack  # noqa: E402
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+from heap import heap  # noqa: E402
 
 scene, out = sys.argv[1], sys.argv[2]
 moving = scene.replace(".yade", "-moving.yade")
-mat = CohFrictMat(young=1e8, poisson=0.3, frictionAngle=0.5, density=2600, alphaKr=0.5, alphaKtw=0,
-                  momentRotationLaw=True, etaRoll=-1, etaTwist=-1, isCohesive=False)
-O.materials.append(mat)
-O.bodies.append(utils.aabbWalls([(0, 0, 0), (1, 1, 2)], thickness=0.05, material=mat))
-sp = pack.SpherePack()
-sp.makeCloud((0, 0, 0), (1, 1, 2), 0.05, 0.25, 400, False, -1, seed=1)
-sp.toSimulation(material=mat)
-O.engines = [
-    ForceResetter(),
-    InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Box_Aabb()]),
-    InteractionLoop([Ig2_Sphere_Sphere_ScGeom6D(), Ig2_Box_Sphere_ScGeom6D()],
-                    [Ip2_CohFrictMat_CohFrictMat_CohFrictPhys()],
-                    [Law2_ScGeom6D_CohFrictPhys_CohesionMoment(always_use_moment_law=True,
-                                                               useIncrementalForm=True)]),
-    NewtonIntegrator(damping=0.2, gravity=(0, 0, -9.81)),
-]
-O.dt = 0.5 * utils.PWaveTimeStep()
+heap(400, 2.0)
 
 
 def snapshot():

@@ -63,6 +63,18 @@ def unit(u: str, symbol: str = "") -> dict[str, Any]:
     return extra
 
 
+# the longest period between two contact renewals, in time steps
+RENEWAL_STEPS_MAX = 1_000_000
+
+
+def renewal_steps(default: int, during: str, more: str = "") -> Any:
+    """A parameter: the time steps between two renewals of the contacts `during` a phase (0: none)."""
+    return Field(default, ge=0, le=RENEWAL_STEPS_MAX, json_schema_extra=unit("1"), description=(
+        f"Time steps between two renewals of the contacts {during}: every contact is made again with its "
+        f"forces and moments, which keeps a long run from slowing down and changes its figures by round-off "
+        f"only; 0: none.{more} bench/README.md, \"Cost growth\"."))
+
+
 class MaterialParams(BaseModel):
     """The contact law and grains shared by every case kind (paper's Table 1 as defaults)."""
 
@@ -131,12 +143,18 @@ class CaseKind:
         return canonical_hash({"kind": self.name, "params": params.model_dump(mode="json"),
                                "physics_version": self.physics_version, "yade_version": yade_version})
 
-    def specimen_hash(self, params: BaseModel, *, yade_version: str) -> str:
-        """Identity of the prepared specimen (or layer) this case starts from."""
+    def specimen_key(self, params: BaseModel) -> str:
+        """What the prepared specimen (or layer) this case starts from is made of: the kind, the
+        parameters in specimen_fields and the physics version. The child checks that a specimen file
+        it loads carries this key (runner.write_job)."""
         values = params.model_dump(mode="json")
         prep = {name: values[name] for name in self.specimen_fields}
-        return canonical_hash({"kind": self.name, "specimen": prep, "physics_version": self.physics_version,
-                               "yade_version": yade_version})
+        return canonical_hash({"kind": self.name, "specimen": prep, "physics_version": self.physics_version})
+
+    def specimen_hash(self, params: BaseModel, *, yade_version: str) -> str:
+        """Identity of the prepared specimen (or layer) this case starts from: its key and the YADE
+        version that prepares it, shared by every case that can start from it."""
+        return canonical_hash({"specimen_key": self.specimen_key(params), "yade_version": yade_version})
 
 
 def canonical_hash(obj: Any) -> str:

@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from .base import CaseKind, MaterialParams, Variable, unit
+from .base import CaseKind, MaterialParams, Variable, renewal_steps, unit
 
 # The paper's layer: 200,000 particles of mean radius 0.1 m in 20 m × 20 m × 3.89 m.
 PAPER_LAYER_M = (20.0, 20.0, 3.89)
@@ -23,6 +23,18 @@ Length = Annotated[float, Field(gt=0.05, le=200.0)]
 # deposition_damping when not given, by deposition_method (bench/README.md, "Depositing the
 # impact layer")
 DEPOSITION_DAMPING = {"packed": 0.1, "accelerated": 0.7, "plain": 0.7}
+# deposition_max_dt_pwave when not given, by deposition_method (bench/README.md, "The
+# deposition's time step")
+DEPOSITION_MAX_DT_PWAVE = {"packed": 1.0, "accelerated": 0.5, "plain": 0.5}
+# the deposition's settings whose default follows deposition_method (ImpactParams._fits)
+BY_METHOD = {"deposition_damping": DEPOSITION_DAMPING, "deposition_max_dt_pwave": DEPOSITION_MAX_DT_PWAVE}
+
+
+def by_method(name: str, low: float, high: float, description: str):
+    """A deposition setting in [low, high] whose default is BY_METHOD's for the method given
+    (the schema shows the default method's, 'packed')."""
+    return Field(BY_METHOD[name]["packed"], ge=low, le=high, description=description,
+                 json_schema_extra=unit("1"))
 
 
 def estimated_particles(layer_size_m: list[float], mean_radius_m: float, radius_spread: float) -> int:
@@ -70,14 +82,43 @@ class ImpactParams(MaterialParams):
                     "10 g, trimmed, settled under g (denser than the paper's). 'plain': a loose "
                     "frictionless cloud falling under g (the reference, slowest). Densities and "
                     "times: IMPACT.md and bench/README.md, \"Depositing the impact layer\".")
-    deposition_damping: float = Field(
-        DEPOSITION_DAMPING["packed"], ge=0.0, le=0.95,
-        description="Local damping during the deposition only. When not given: 0.1 for 'packed' "
-                    "(the tiled packing flows into its gaps sooner than at 0.7, to the same "
-                    "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
-                    "0.1 leaves bouncing longer and packs denser); bench/README.md, \"Depositing "
-                    "the impact layer\".",
+    deposition_damping: float = by_method(
+        "deposition_damping", 0.0, 0.95,
+        "Local damping during the deposition only. When not given: 0.1 for 'packed' "
+        "(the tiled packing flows into its gaps sooner than at 0.7, to the same "
+        "density and rest), 0.7 for 'accelerated' and 'plain' (falling clouds, which "
+        "0.1 leaves bouncing longer and packs denser); bench/README.md, \"Depositing the "
+        "impact layer\".")
+    deposition_max_dt_pwave: float = by_method(
+        "deposition_max_dt_pwave", 0.05, 2.0,
+        "Largest time step of the deposition, as a multiple of the P-wave time step; below it "
+        "YADE's stiffness-based stepper decides. When not given: 1 for 'packed' (a dense packing "
+        "that hardly falls), 0.5 for 'accelerated' and 'plain' (clouds whose grains meet fast). "
+        "bench/README.md, \"The deposition's time step\".")
+    deposition_renewal_steps: int = renewal_steps(2000, "during the deposition")
+    impact_max_dt_pwave: float = Field(
+        1.0, ge=0.05, le=2.0,
+        description="Largest time step of the impact, as a multiple of the P-wave time step (and never "
+                    "above record_interval_s); below it YADE's stiffness-based stepper decides. "
+                    "bench/README.md, \"The impact's time step\".",
         json_schema_extra=unit("1"))
+    impact_collider: Literal["fixed", "yade"] = Field(
+        "fixed",
+        description="The collider's margin during the impact. 'fixed': every grain's bounds enlarged by a "
+                    "tenth of the smallest radius, the same for all; 'yade': YADE's default, each grain's "
+                    "fitted to its speed. It decides only when the collider sorts again, not which "
+                    "contacts exist. bench/README.md, \"The collider during an impact\".")
+    impact_renewal_steps: int = renewal_steps(
+        0, "during the impact (the contact ledger passes just before each)",
+        " The default is 0: an impact does not slow down along its steps (bench/README.md, \"Renewing the "
+        "contacts during an impact\").")
+    contact_ledger_pass_after_fine_s: float = Field(
+        1.5e-3, ge=1e-5, le=0.05,
+        description="Simulated time between two passes of the contact ledger after the fine phase "
+                    "(fine_phase_s). The ledger counts the bending energy of the contacts that open as "
+                    "dissipated; it misses a contact that both starts and ends between two passes. "
+                    "simulations/IMPACT.md; bench/README.md, \"The contact ledger\".",
+        json_schema_extra=unit("s"))
     record_interval_s: float = Field(5e-4, ge=1e-5, le=5e-4,
                                      description="Largest time between two records.",
                                      json_schema_extra=unit("s", "Δt_rec"))
@@ -97,8 +138,9 @@ class ImpactParams(MaterialParams):
 
     @model_validator(mode="after")
     def _fits(self) -> "ImpactParams":
-        if "deposition_damping" not in self.model_fields_set:
-            self.deposition_damping = DEPOSITION_DAMPING[self.deposition_method]
+        for name, values in BY_METHOD.items():
+            if name not in self.model_fields_set:
+                setattr(self, name, values[self.deposition_method])
         lx, ly, h = self.layer_size_m
         d = 2.0 * self.mean_radius_m
         if h < 4.0 * d:
@@ -121,6 +163,8 @@ IMPACT = CaseKind(
     title="Projectile impact on a granular layer",
     params_model=ImpactParams,
     script="impact.py",
+    # bumped when a change moves the kind's figures (tests/goldens: make goldens)
+    physics_version=1,
     dimension="time",
     coordinate="time",
     outputs={
@@ -152,7 +196,8 @@ IMPACT = CaseKind(
         "layer_particle_count": Variable("1", "particles in the layer"),
     },
     specimen_fields=("layer_size_m", "seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3",
-                     "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping"),
+                     "normal_modulus_mpa", "stiffness_ratio", "deposition_method", "deposition_damping",
+                     "deposition_max_dt_pwave", "deposition_renewal_steps"),
     plots=("projectile_force_z", "projectile_velocity_z", "projectile_penetration", "bottom_force_z",
            "layer_kinetic_energy", "dissipated_energy", "energy_balance_error"),
     extras={

@@ -7,7 +7,7 @@ from typing import Annotated
 
 from pydantic import Field, ValidationError, model_validator
 
-from .base import CaseKind, MaterialParams, Variable, error_detail, unit
+from .base import CaseKind, MaterialParams, Variable, error_detail, renewal_steps, unit
 
 # The paper's specimen: 10,000 particles of mean radius 0.1 m in 2.9 m × 5.8 m × 2.9 m (y is axial).
 PAPER_BOX_M = (2.9, 5.8, 2.9)
@@ -56,6 +56,8 @@ class TriaxialParams(MaterialParams):
     inertial_number: float = Field(1e-3, ge=1e-6, le=1e-2,
                                    description="I = ε̇·d·√(ρ/p): sets the axial strain rate (quasi-static ≤ 1e-3).",
                                    json_schema_extra=unit("1", "I"))
+    preparation_renewal_steps: int = renewal_steps(2000, "while the specimen is prepared")
+    shear_renewal_steps: int = renewal_steps(2000, "during the shear")
 
     @model_validator(mode="after")
     def _fill_box(self) -> "TriaxialParams":
@@ -97,6 +99,8 @@ TRIAXIAL = CaseKind(
     title="Drained triaxial test",
     params_model=TriaxialParams,
     script="triaxial.py",
+    # bumped when a change moves the kind's figures (tests/goldens: make goldens)
+    physics_version=1,
     dimension="step",
     coordinate="axial_strain",
     outputs={
@@ -115,7 +119,7 @@ TRIAXIAL = CaseKind(
     },
     specimen_fields=("n_particles", "seed", "mean_radius_m", "radius_spread", "sample_size_m",
                      "particle_density_kg_m3", "normal_modulus_mpa", "stiffness_ratio",
-                     "confining_pressure_kpa", "target_porosity", "damping"),
+                     "confining_pressure_kpa", "target_porosity", "damping", "preparation_renewal_steps"),
     plots=("deviatoric_stress", "volumetric_strain"),
     extras={
         "time": Variable("s", "simulated time (YADE's O.time)"),

@@ -8,13 +8,14 @@ This module is imported *inside* a ``yade`` process (Debian's YADE under
 It must therefore only depend on the standard library, numpy and yade. It
 knows nothing of the service (no pydantic, HTTP, Celery, database).
 
-Contents: job file reading, progress lines, atomic writes (files and YADE
-scenes), the Table-1 contact law (CohFrictMat + the rolling-law mapping, see
-simulations/ROLLING_LAW.md), and small measurement helpers.
+Contents: phase timings (GRAINLAB_TIMING), atomic writes (files and YADE scenes),
+loading a scene and renewing its contacts, the impact layer's packing, the Table-1
+contact law (CohFrictMat + the rolling-law mapping, see simulations/ROLLING_LAW.md),
+and small measurement helpers. The job file, progress lines and result files, the
+child's side of the protocol, are yade_job's.
 """
 
 import atexit
-import hashlib
 import json
 import math
 import os
@@ -38,8 +39,6 @@ SCRIPT_FORMAT_VERSION = "1"
 # empty directory in /tmp per case. Python's exit handlers do run: remove it there.
 atexit.register(shutil.rmtree, os.path.dirname(O.tmpFilename()), True)
 
-EXIT_DIVERGED = 3
-EXIT_BAD_INPUT = 2
 
 
 TIMING_FILE = os.environ.get("GRAINLAB_TIMING")
@@ -92,8 +91,7 @@ class PhaseTiming:
         colliders = [e for e in O.engines if isinstance(e, InsertionSortCollider)]
         if colliders:   # its bounds' settings at the phase's end (verletDist: in metres by then)
             line["collider"] = {"verletDist": colliders[0].verletDist, "targetInterv": colliders[0].targetInterv}
-        line["geometry_rotations"] = [f.updateRotations for f in sphere_geometry_functors()]
-        line["allocator"] = allocator()
+            line["allocator"] = allocator()
         line.update(extra)
         with open(TIMING_FILE, "a") as f:
             f.write(json.dumps(line) + "\n")
@@ -119,93 +117,31 @@ class Diverged(RuntimeError):
     """The simulation blew up (NaN, particles escaping the box)."""
 
 
-# ----------------------------------------------------------------- job i/o
-
-def read_job(argv=None):
-    """Read the job file named on the command line.
-
-    ``yade -x script.py job.json`` gives ``sys.argv == ['script.py',
-    'job.json']`` (verified on YADE 2023.02a).
-    """
-    argv = sys.argv if argv is None else argv
-    args = [a for a in argv[1:] if a.endswith(".json")] or argv[1:]
-    if not args:
-        sys.stderr.write("usage: yade -n -x %s <job.json>\n" % argv[0])
-        sys.exit(EXIT_BAD_INPUT)
-    with open(args[0]) as f:
-        job = json.load(f)
-    for key in ("params", "mode", "output_dir"):
-        if key not in job:
-            sys.stderr.write("job file %s lacks %r\n" % (args[0], key))
-            sys.exit(EXIT_BAD_INPUT)
-    if job["mode"] not in ("prepare", "run"):
-        sys.stderr.write("job mode must be 'prepare' or 'run', got %r\n" % job["mode"])
-        sys.exit(EXIT_BAD_INPUT)
-    return job
-
-
-def yade_version():
-    try:
-        from yade.config import version
-        return str(version)
-    except Exception:  # pragma: no cover
-        return "unknown"
-
-
-def script_sha256(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        h.update(f.read())
-    return h.hexdigest()
-
-
-def params_key(params, names):
-    """Canonical, spelling-independent key of a subset of parameters."""
-    def canon(v):
-        if isinstance(v, bool):
-            return v
-        if isinstance(v, (int, float)):
-            return float("%.12g" % float(v))
-        if isinstance(v, (list, tuple)):
-            return [canon(x) for x in v]
-        return v
-    sub = {k: canon(params.get(k)) for k in sorted(names)}
-    return hashlib.sha256(json.dumps(sub, sort_keys=True).encode()).hexdigest()[:32]
-
-
-# --------------------------------------------------------------- progress
-
-class Progress:
-    """Prints ``GRAINLAB_PROGRESS {json}`` lines; fraction never decreases."""
-
-    def __init__(self):
-        self.last = 0.0
-
-    def emit(self, fraction, phase, **extra):
-        fraction = float(min(1.0, max(self.last, fraction)))
-        self.last = fraction
-        rec = {"fraction": round(fraction, 4), "iteration": int(O.iter),
-               "time": float(O.time), "phase": phase}
-        rec.update(extra)
-        sys.stdout.write("GRAINLAB_PROGRESS " + json.dumps(rec) + "\n")
-        sys.stdout.flush()
-
-
 # ---------------------------------------------------------- atomic writes
 
-def atomic_write_bytes(path, data):
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
+def _written_then_renamed(tmp, path, write):
+    """write(tmp), fsync it, rename it to path; on any failure the temporary file goes."""
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
+        write(tmp)
+        with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write_bytes(path, data):
+    d = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", dir=d)
+    os.close(fd)
+
+    def write(name):
+        with open(name, "wb") as f:
+            f.write(data)
+
+    _written_then_renamed(tmp, path, write)
 
 
 def atomic_write_json(path, obj):
@@ -216,15 +152,7 @@ def atomic_save_npz(path, **arrays):
     d = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=d)
     os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    _written_then_renamed(tmp, path, lambda name: np.savez(name, **arrays))
 
 
 def atomic_save_scene(path):
@@ -236,16 +164,7 @@ def atomic_save_scene(path):
     path = os.path.abspath(path)
     d, base = os.path.split(path)
     os.makedirs(d, exist_ok=True)
-    tmp = os.path.join(d, ".tmp-%d-%s" % (os.getpid(), base))
-    try:
-        O.save(tmp)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    _written_then_renamed(os.path.join(d, ".tmp-%d-%s" % (os.getpid(), base)), path, O.save)
 
 
 # ------------------------------------------------------------ loading a scene
@@ -264,8 +183,7 @@ CONTACT_STATE = ("kn", "ks", "kr", "ktw", "tangensOfFrictionAngle", "momentRotat
 # (useIncrementalForm=True, the paper's dM = -k_r dtheta) it reads the relative angular
 # velocity, the normal and its own stored moments, so with False the forces are the same
 # to the bit and each contact costs less (bench/README.md, "The contacts' rotations").
-# GRAINLAB_GEOM_ROTATIONS=1: YADE's default, for the side-by-side benchmark.
-GEOM_ROTATIONS = bool(os.environ.get("GRAINLAB_GEOM_ROTATIONS"))
+GEOM_ROTATIONS = False
 
 
 def sphere_geometry():
@@ -286,18 +204,6 @@ def set_geometry_rotations():
         f.updateRotations = GEOM_ROTATIONS
 
 
-# bench/bench_scaling.py --compare-load: the old way, for the side-by-side benchmark
-NO_RENEWAL = bool(os.environ.get("GRAINLAB_PLAIN_LOAD"))
-# iterations between two renewals in run_renewing (a renewal costs a few Python
-# microseconds per contact: estimated at 1-2 % of 2000 steps); 0: never (after load_scene)
-RENEW_EVERY = int(os.environ.get("GRAINLAB_RENEW_EVERY", "2000"))
-
-
-BODY_ORDER = os.environ.get("GRAINLAB_BODY_ORDER", "x")
-#   "x": grains are made in order of their centre's x (in_sweep_order); "made": in the order
-#   the packing made them, for bench/bench_order.py's side-by-side comparison
-
-
 def in_sweep_order(sp):
     """The SpherePack's spheres sorted by the x of their centres.
 
@@ -312,8 +218,6 @@ def in_sweep_order(sp):
     in random order; the paper's `packed` layer, whose tiles already come nearly in
     order of x, 1.14x per deposition step and 1.15x per impact step.
     """
-    if BODY_ORDER == "made":
-        return sp
     out = pack.SpherePack()   # SpherePack(list) would make a periodic packing
     for c, r in sorted(sp, key=lambda cr: cr[0][0]):
         out.add(c, r)
@@ -365,7 +269,7 @@ def load_scene(path):
     """O.load, then every contact made again, with its state: the same scene, faster.
 
     A scene read back by O.load steps 1.5-2.3 times slower than the same scene
-    once its contacts are made again (bench_scaling --compare-load; 10,000 grains: 24-30
+    once its contacts are made again (bench/README.md, "Cost growth"; 10,000 grains: 24-30
     ms per step against 11-13). The slow part is the interaction loop, the time
     going into reading the contacts from memory, so the contacts as the archive
     lays them out are the suspect; we did not dig further.
@@ -383,14 +287,13 @@ def load_scene(path):
     """
     O.load(path)
     set_geometry_rotations()
-    if NO_RENEWAL:
-        return O.interactions.countReal(), 0, 0
     return renew_contacts()
 
 
-def run_renewing(finished, every=RENEW_EVERY, renew=None):
+def run_renewing(finished, every, renew=None):
     """O.run until finished() says the script paused the scene for good (its stage
-    is done, or it failed), making the contacts again every `every` iterations.
+    is done, or it failed), making the contacts again every `every` iterations (the
+    case's parameter; 0: never).
 
     A scene whose contacts have come and gone for thousands of steps (a cloud
     compacted, a layer settling) slows down like one read back from a file
@@ -400,7 +303,7 @@ def run_renewing(finished, every=RENEW_EVERY, renew=None):
     must note them again (the impact's contact ledger: impact.renew_during_impact,
     passed as `renew` in place of renew_contacts); and it takes one zero-time
     iteration, which shifts iteration-periodic engines by one."""
-    if NO_RENEWAL or every <= 0:
+    if every <= 0:
         O.run()
         O.wait()
         return
@@ -557,7 +460,7 @@ def apply_grain_law(params, sphere_ids, friction_deg):
 
     Returns the number of materials created.
     """
-    law = params.get("rolling_law", "paper")
+    law = params["rolling_law"]
     beta = float(params["beta_r"])
     bodies = O.bodies
     if law == "yade" or beta == 0.0:
@@ -613,6 +516,14 @@ def set_grain_friction(sphere_ids, friction_deg):
 
 
 # ---------------------------------------------------------- measurements
+
+def find_engine(cls):
+    for e in O.engines:
+        if isinstance(e, cls):
+            return e
+    raise RuntimeError("no %s in O.engines" % cls.__name__)
+
+
 
 def all_finite(*values):
     for v in values:

@@ -1,53 +1,31 @@
-"""The scripts turn off ScGeom6D's total rotations (yade_common.GEOM_ROTATIONS): the contact law
-in its incremental form never reads them, so a case gives the same figures to the bit as with
-YADE's default, only faster (bench/README.md, "The contacts' rotations").
+"""The scripts turn off ScGeom6D's total rotations (yade_common.sphere_geometry): the contact law
+in its incremental form never reads them, so the grains move the same to the bit as with YADE's
+default, only faster (bench/README.md, "The contacts' rotations").
 
-Each case runs the real script in a real ``yade`` child twice, as the scripts are and with
-GRAINLAB_GEOM_ROTATIONS=1; the timing file says which setting the functor had. Skipped without yade.
+Runs a small heap of rolling-resistant grains twice in a real ``yade`` child, one setting each
+(tests/simulations/yade/geometry_rotations_check.py), with the law's total form, which does read
+them, as the control that the comparison can fail. Skipped without yade.
 """
 
+import json
 import shutil
+import subprocess
+from pathlib import Path
 
-import numpy as np
 import pytest
-
-from devkit.direct import run_direct
-
-from .direct import run_timed
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 
-YADE_DEFAULT = {"GRAINLAB_GEOM_ROTATIONS": "1"}
+CHECK = Path(__file__).parent / "yade" / "geometry_rotations_check.py"
 
 
-def run(kind, params, work, env, **kw):
-    arrays, phases = run_timed(kind, params, work, env, **kw)
-    return arrays, {p["phase"]: p["geometry_rotations"] for p in phases}
-
-
-def assert_same(a, b):
-    assert a.keys() == b.keys() and min(len(v) for v in a.values()) > 10
-    for name in a:
-        assert np.array_equal(a[name], b[name], equal_nan=True), name
-
-
-def test_impact_case_is_the_same_to_the_bit_without_the_total_rotations(tmp_path):
-    base = {"layer_size_m": [2.0, 2.0, 0.9], "duration_s": 0.02, "projectile_radius_m": 0.3, "beta_r": 0.2}
-    layer = tmp_path / "layer.yade.gz"
-    run_direct("impact", base, tmp_path, mode="prepare", specimen=layer)
-    fast, fast_flags = run("impact", base, tmp_path, {}, specimen=layer)
-    slow, slow_flags = run("impact", base, tmp_path, YADE_DEFAULT, specimen=layer)
-    # the layer was saved with the scripts' engines; loading it sets the switch either way
-    assert fast_flags == {"impact": [False]} and slow_flags == {"impact": [True]}
-    assert np.ptp(fast["strain_energy"]) > 0 and np.max(np.abs(fast["projectile_force_z"])) > 0
-    assert_same(fast, slow)
-
-
-def test_triaxial_case_is_the_same_to_the_bit_without_the_total_rotations(tmp_path):
-    params = {"n_particles": 300, "axial_strain_max": 0.02, "beta_r": 0.2}
-    fast, fast_flags = run("triaxial", params, tmp_path, {})
-    slow, slow_flags = run("triaxial", params, tmp_path, YADE_DEFAULT)
-    # every phase (the specimen's preparation, the shear from the file it saved)
-    assert len(fast_flags) >= 2 and fast_flags.keys() == slow_flags.keys()
-    assert all(v == [False] for v in fast_flags.values()) and all(v == [True] for v in slow_flags.values())
-    assert_same(fast, slow)
+def test_the_scripts_geometry_moves_the_grains_as_yades_default_does(tmp_path):
+    out = tmp_path / "result.json"
+    proc = subprocess.run(["yade", "-n", "-j", "1", "-x", str(CHECK), str(out)], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    r = json.loads(out.read_text())
+    assert r["scripts_update_rotations"] is False and r["yade_default_update_rotations"] is True
+    assert r["contacts"] > 100 and r["with_moment"] > 0.5 * r["contacts"], r   # a heap, its moments built
+    assert r["same_bits"] and r["bodies_differing"] == 0, r
+    assert r["total_form_same_bits"] is False, r

@@ -12,10 +12,6 @@ import pytest
 
 from tests.stack import ROOT
 
-# tests/bench/ runs the benchmarks' command lines at tiny scale: it alone imports them, and only them
-BENCH_SMOKE_TESTS = "tests.bench"
-
-
 @pytest.fixture(scope="module")
 def graph() -> grimp.ImportGraph:
     return grimp.build_graph("workers", "tests", "bench", "devkit", "core", include_external_packages=True,
@@ -62,10 +58,8 @@ def test_workers_import_nothing_from_the_api(graph):
 
 
 def test_tests_import_no_benchmark_code_and_benchmarks_no_test_helpers(graph):
-    from_tests = [i for i in imports_between(graph, "tests.**", "bench.**") if not i.startswith(BENCH_SMOKE_TESTS)]
+    from_tests = imports_between(graph, "tests.**", "bench.**")
     assert not from_tests, from_tests
-    smoke = imports_between(graph, f"{BENCH_SMOKE_TESTS}.**", "bench.**")
-    assert smoke and all(i.split(" -> ")[1].startswith(("bench.bench_", "bench.table2_")) for i in smoke), smoke
     assert not imports_between(graph, "bench.**", "tests.**")
     assert not imports_between(graph, "devkit.**", "tests.**") and not imports_between(graph, "devkit.**", "bench.**")
 

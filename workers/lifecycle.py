@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from concurrent.futures import Future
+from concurrent.futures import Future, wait
 
 import redis
 from celery.signals import worker_process_init, worker_ready, worker_shutdown
@@ -18,6 +18,7 @@ from .execute import worker_yade_version
 from .sweeper import sweep
 
 log = logging.getLogger("grainlab.sweeper")
+FIRST_BEAT_WAIT_S = 10.0  # how long the first beat waits for the launcher's --version
 _stopping = threading.Event()
 _beacon_lock = threading.Lock()
 
@@ -46,6 +47,9 @@ def _start_beat(**_: object) -> None:
 
     def loop() -> None:
         client = redis.Redis.from_url(settings.redis_url, socket_timeout=5)
+        # the first beacon carries the version (a healthy stack hashes its first study with it) unless
+        # the launcher is slow to answer
+        wait([version], timeout=FIRST_BEAT_WAIT_S)
         beats = 0
         while not _stopping.is_set():
             try:

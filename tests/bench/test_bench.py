@@ -3,13 +3,41 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
-from bench import (bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order_probe,
-                   bench_overhead, bench_pages, bench_profile, bench_renewal, bench_repeat, bench_scaling,
-                   bench_sharing, bench_threads, table2_estimate)
+ROOT = Path(__file__).resolve().parents[2]
+
+
+class Bench:
+    """A benchmark run as its users run it, ``python -m bench.<name> ARGS --out FILE``, its record read
+    back: the suite imports no benchmark code."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def main(self, argv: list[str]) -> dict:
+        argv = list(argv)
+        with tempfile.TemporaryDirectory() as tmp:
+            if "--out" not in argv:
+                argv += ["--out", str(Path(tmp) / "record.json")]
+            out = Path(argv[argv.index("--out") + 1])
+            run = subprocess.run([sys.executable, "-m", f"bench.{self.name}", *argv], cwd=ROOT,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            assert run.returncode == 0, f"bench.{self.name} {' '.join(argv)} exited {run.returncode}:\n{run.stderr[-3000:]}"
+            return json.loads(out.read_text())
+
+
+(bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order_probe, bench_overhead,
+ bench_pages, bench_profile, bench_renewal, bench_repeat, bench_scaling, bench_sharing, bench_threads,
+ table2_estimate) = map(Bench, (
+    "bench_api_load", "bench_bookkeeping", "bench_deposition", "bench_instructions", "bench_order_probe",
+    "bench_overhead", "bench_pages", "bench_profile", "bench_renewal", "bench_repeat", "bench_scaling",
+    "bench_sharing", "bench_threads", "table2_estimate"))
 
 pytestmark = pytest.mark.slow
 
@@ -161,18 +189,32 @@ def test_table2_estimate_reproduces_the_measured_cases_and_the_file_order_is_not
         assert row["file_order_h"] >= row["machine_time_h"] / 2
     # --costs: the per-step costs of a paper-scale bench_profile run replace the service run's
     # (here the allocator pairs in bench/results), the fit of the fixed per-case cost stays
-    costs = Path(table2_estimate.__file__).parent / "results" / "allocator_paper.json"
+    costs = ROOT / "bench" / "results" / "allocator_paper.json"
     measured = table2_estimate.main(["--ends", "0.5", "1.0", "--costs", str(costs)])
     cases = {c["case"]: c["as_is"]["phases"][-1]["ms_per_step"] for c in json.loads(costs.read_text())["cases"]}
-    assert measured["model"][0.2]["fine_ms"] == cases["beta_r=0.2"]
-    assert measured["model"][0.0]["normal_ms"] == cases["beta_r=0 fine_phase_s=0 duration_s=0.04"]
+    model = by_beta(measured["model"])
+    assert model[0.2]["fine_ms"] == cases["beta_r=0.2"]
+    assert model[0.0]["normal_ms"] == cases["beta_r=0 fine_phase_s=0 duration_s=0.04"]
     assert measured["check"] == result["check"]
-    assert measured["model"][0.2]["fine_steps_per_s"] == result["model"][0.2]["fine_steps_per_s"]
+    assert model[0.2]["fine_steps_per_s"] == by_beta(result["model"])[0.2]["fine_steps_per_s"]
+
+
+def by_beta(model: dict) -> dict[float, dict]:
+    """The estimate's model per β_r (its record's keys are the β_r values as JSON strings)."""
+    return {float(beta): m for beta, m in model.items()}
+
+
+def case_minutes(m: dict[str, float], end_s: float, fine_phase_s: float = 0.1) -> float:
+    """A case's minutes in the estimate's model: its steps during the fine phase (the runs' 0.1 s) and
+    after it, each at its measured cost."""
+    fine = m["fine_steps_per_s"] * min(end_s, fine_phase_s)
+    normal = m["normal_steps_per_s"] * max(0.0, end_s - fine_phase_s)
+    return (fine * m["fine_ms"] + normal * m["normal_ms"]) / 60e3
 
 
 def test_table2_estimate_takes_the_ends_of_the_cases_that_ran_whole():
     # two whole paper-scale cases run by bench_profile (bench/results): their ends replace the guessed ones
-    whole = Path(table2_estimate.__file__).parent / "results" / "whole_cases_paper_b02.json"
+    whole = ROOT / "bench" / "results" / "whole_cases_paper_b02.json"
     profile = json.loads(whole.read_text())
     guessed = table2_estimate.main(["--ends", "0.5", "1.0"])
     known = table2_estimate.main(["--ends", "0.5", "1.0", "--known-ends", str(whole)])
@@ -180,8 +222,9 @@ def test_table2_estimate_takes_the_ends_of_the_cases_that_ran_whole():
     assert len(known["known_ends"]) == len(profile["cases"])
     for row_g, row_k in zip(guessed["estimates"], known["estimates"]):
         # the machine time moves by what each known case's end changes in the model, no more
-        delta = sum(table2_estimate.case_minutes(known["model"][c["beta_r"]], c["end_s"])
-                    - table2_estimate.case_minutes(known["model"][c["beta_r"]], row_g["unmeasured_cases_end_s"])
+        model = by_beta(known["model"])
+        delta = sum(case_minutes(model[c["beta_r"]], c["end_s"])
+                    - case_minutes(model[c["beta_r"]], row_g["unmeasured_cases_end_s"])
                     for c in known["known_ends"])
         assert abs(row_k["machine_time_h"] - row_g["machine_time_h"] - delta / 60) <= 0.011
     # with every whole run in bench/results each of Table 2's cases has its end: nothing is left

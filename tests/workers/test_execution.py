@@ -96,7 +96,9 @@ def test_a_hung_child_is_killed_at_the_time_limit(tmp_path, redis_url):
     hang = tmp_path / "hang"
     hang.write_text("#!/bin/sh\necho 'pretending to compute'\nexec sleep 600\n")
     hang.chmod(0o755)
+    # its version given: asked, it would hang too, and hold the worker's first beacon back
     stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(hang),
+                                                          "GRAINLAB_YADE_VERSION": "2023.02a",
                                                           "GRAINLAB_CASE_TIME_LIMIT_S": "3"}).start()
     try:
         study = submit(stack, {"n_particles": 300})

@@ -30,7 +30,7 @@ def run_direct(kind_name: str, params: dict[str, Any], workdir: Path, *, threads
     model = kind.validate(params)
     out = Path(tempfile.mkdtemp(dir=workdir))
     spec_path = specimen or out / "specimen.yade.gz"
-    job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out)
+    job = write_job(kind=kind, params=model, mode=mode, specimen_path=spec_path, output_dir=out, threads=threads)
     t0 = time.perf_counter()
     argv = [*(prefix or []), *command(kind=kind, job_path=job, threads=threads)]
     proc = subprocess.run(argv, env={**direct_env(threads), **(env or {})},

@@ -32,7 +32,7 @@ SPECIMEN_META = "specimen.json"  # what a preparation says of the specimen or la
 
 
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
-              output_dir: Path) -> Path:
+              output_dir: Path, threads: int = 1) -> Path:
     """Write the child's job file into ``output_dir`` and return its path.
 
     It carries every parameter of the kind's model, validated (a dict is validated here, so
@@ -45,7 +45,8 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     model = params if isinstance(params, BaseModel) else kind.validate(params)
     job = {"kind": kind.name, "params": model.model_dump(mode="json"), "mode": mode,
            "specimen_path": str(specimen_path), "output_dir": str(output_dir),
-           "specimen_key": kind.specimen_key(model), "specimen_fields": list(kind.specimen_fields)}
+           "specimen_key": kind.specimen_key(model), "specimen_fields": list(kind.specimen_fields),
+           "threads": int(threads)}  # command()'s -j: the child checks the two agree
     output_dir.mkdir(parents=True, exist_ok=True)
     path = output_dir / JOB_FILE
     path.write_text(json.dumps(job, indent=1))

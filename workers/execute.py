@@ -54,7 +54,7 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
     settings = get_settings()
     kind = get_kind(kind_name)
     threads = child_threads(settings, mode)
-    job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir)
+    job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir, threads=threads)
     argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
     return run_child([*isolation_prefix(), *argv], env=child_env(threads, settings.yade_allocator),
                      log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
@@ -157,7 +157,7 @@ def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, pa
         # the version that ran: the one this worker reports (its launcher's, so its child's, unless
         # GRAINLAB_YADE_VERSION overrides it), else the child's own word
         ran_with = worker_yade_version() or meta.get("yade_version") or "unknown"
-        provenance = {"yade_version": ran_with}
+        provenance = {"yade_version": ran_with, "yade_threads": meta.get("threads", 0)}
         if specimen_yade and specimen_yade != ran_with:
             provenance["specimen_yade_version"] = specimen_yade
         case_hash = _filed_hash(kind_name, params, case_hash, ran_with, specimen_yade)

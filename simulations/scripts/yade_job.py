@@ -30,7 +30,7 @@ EXIT_BAD_INPUT = 2
 MATERIAL_PARAMS = ("seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3", "normal_modulus_mpa",
                    "stiffness_ratio", "friction_angle_deg", "beta_r", "rolling_law", "damping")
 # what simulations/runner.write_job puts in every job file besides the parameters
-JOB_KEYS = ("kind", "mode", "output_dir", "specimen_path", "specimen_key", "specimen_fields")
+JOB_KEYS = ("kind", "mode", "output_dir", "specimen_path", "specimen_key", "specimen_fields", "threads")
 
 
 def bad_input(message):
@@ -77,6 +77,9 @@ def read_job(names, argv=None):
         bad_input("%s: specimen_fields names %s, not a parameter" % (args[0], ", ".join(map(repr, outside))))
     if job["mode"] not in ("prepare", "run"):
         bad_input("job mode must be 'prepare' or 'run', got %r" % (job["mode"],))
+    # the thread count moves a run's last digits: the job states the one it is recorded with
+    if job["threads"] != O.numThreads:
+        bad_input("%s: threads is %r, but YADE runs %d (yade -j)" % (args[0], job["threads"], O.numThreads))
     return job
 
 
@@ -145,7 +148,8 @@ class Job:
         self.mode = job["mode"]
         self.out = job["output_dir"]
         self.specimen = job["specimen_path"]
-        self.specimen_key = job["specimen_key"]   # the service's specimen hash
+        self.specimen_key = job["specimen_key"]   # the service's CaseKind.specimen_key
+        self.threads = job["threads"]
         self.specimen_params = {k: self.params[k] for k in job["specimen_fields"]}
         os.makedirs(self.out, exist_ok=True)
         # a run makes its specimen first when no file holds it yet
@@ -280,6 +284,7 @@ def write_result(job, arrays, attrs, prepared, **more):
         "attrs": attrs,
         "warnings": list(dict.fromkeys(list(prepared.get("warnings", [])) + WARNINGS)),
         "yade_version": yade_version(),
+        "threads": job.threads,   # an execution setting, not hashed (simulations/IDENTITY.md)
         "rolling_law": job.params["rolling_law"],
         "prep_key": job.specimen_key,
         "script_sha256": script_sha256(job.script_path),

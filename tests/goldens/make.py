@@ -63,7 +63,7 @@ GOLDENS = (
 # what a child reports that measures the machine, not the physics
 _SPEED = ("wall", "particle_steps_per_s")
 # what echoes the input or names the code rather than a result of the run
-_NOT_FIGURES = {"prep_key", "prep_params", "script_sha256", "yade_version", "warnings"}
+_NOT_FIGURES = {"prep_key", "prep_params", "script_sha256", "yade_version", "threads", "warnings"}
 
 
 def scalars(meta: dict[str, Any], prefix: str = "") -> dict[str, Any]:

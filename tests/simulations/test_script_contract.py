@@ -179,3 +179,15 @@ def test_a_job_file_that_is_not_json_is_refused(tmp_path):
     proc = subprocess.run(command(kind=kind, job_path=path), env=child_env(), capture_output=True, text=True,
                           timeout=120, stdin=subprocess.DEVNULL)
     assert proc.returncode == EXIT_BAD_INPUT and "cannot read" in proc.stderr, proc.stderr[-2000:]
+
+
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
+def test_a_job_whose_threads_differ_from_yades_is_refused(tmp_path):
+    # the thread count moves a run's last digits (simulations/IDENTITY.md): the job and -j must agree
+    kind = KINDS["triaxial"]
+    job = _good_job(kind, tmp_path)
+    assert job["threads"] == 1
+    job["threads"] = 2
+    proc = _run_child(kind, job, tmp_path)   # yade -j 1
+    assert proc.returncode == EXIT_BAD_INPUT, proc.stderr[-2000:]
+    assert "threads is 2, but YADE runs 1" in proc.stderr, proc.stderr[-2000:]

@@ -23,18 +23,18 @@ CLOUD_POROSITY = (0.66, 0.7, 0.75, 0.8, 0.85)  # loose cloud the layer falls fro
 ACCEL_GRAVITY_FACTOR = 10.0  # "accelerated": gravity x10 while falling, then x1
 PLAIN_CLOUD_POROSITY = (0.8, 0.85, 0.9)  # "plain": the loose cloud a new user makes
 PACK_CELL_PARTICLES = 4000   # "packed": about this many grains in the periodic cell tiled
-#   over the layer (3545 measured, 6.7 s)
+#   over the layer
 PACK_CLOUD_POROSITY = 0.75   # ... randomPeriPack fills its initial cell to about this porosity
 PACK_EXTRA_DEPTH = 1.2       # ... tiled this x the depth high, trimmed at the depth once settled
 PACK_FRICTION_DEG = math.degrees(0.1)
-#   ... and settled at randomPeriPack's friction (0.1 rad): it keeps the packing's porosity,
-#   0.38-0.39 (the paper's 1605 kg/m³), where frictionless settling densifies it to 0.37
-#   and hovers at a high unbalanced force (IMPACT.md)
+#   ... and settled at randomPeriPack's friction (0.1 rad): it keeps the packing's porosity
+#   (the paper's bulk density), where frictionless settling densifies it and hovers at a
+#   high unbalanced force (IMPACT.md)
 FORMED_UNBALANCED = 0.1      # bed formed (end of the fall): unbalanced force ratio below
 FORMED_SPEED_FRAC = 0.02     # ... and rms speed below this x sqrt(G g d_mean)
 REST_UNBALANCED = 0.05       # layer at rest: unbalanced force ratio below this (a
-#   frictionless packing under gravity hovers at 0.01-0.04 for > 10 s of simulated
-#   time once its kinetic energy is gone and F_bot = weight to 0.1 %: measured, IMPACT.md)
+#   frictionless packing under gravity hovers above 0.01 long after its kinetic energy is
+#   gone and F_bot equals its weight: IMPACT.md)
 REST_BOTTOM_TOL = 0.01       # ... and |F_bot - weight| / weight below this
 REST_SPEED_FRAC = 0.01       # ... and rms speed below this x sqrt(g d_mean)
 DEPOSITION_MAX_TIME_S = 60.0  # simulated; beyond it the layer is kept with a warning
@@ -45,9 +45,8 @@ REST_SPEED_FRAC_V0 = 0.01    # ... |v_z| < this x impact velocity (at least 0.02
 WALL_EXTRA_HEIGHT_M = 40.0   # lateral walls this far above the cloud (20 m/s ejecta: 20 m)
 CONTACT_PASS_S = 1.5e-3
 #   the contact ledger (see ContactLedger) walks every interaction once per this much
-#   simulated time (about 8 normal steps); a pass costs about as much as 2-3 time steps
-#   (Python, about 1 us per contact). It only misses contacts that start and end between
-#   two passes: Ē was the same at 0.5 ms (bench/README.md, "Where a case's time goes")
+#   simulated time; it only misses contacts that start and end between two passes (its
+#   cost and a finer interval's Ē: bench/README.md, "Where a case's time goes")
 IMPACT_VERLET_FRAC = 0.1
 #   during the impact the collider enlarges every grain's bounds by this x the smallest
 #   grain radius, the same for all (InsertionSortCollider.verletDist, targetInterv 0).

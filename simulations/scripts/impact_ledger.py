@@ -13,8 +13,8 @@ class ContactLedger:
 
     YADE's law stores ½|M|²/kr in each contact and bendingElastEnergy() sums it over the
     contacts that exist. The paper's rolling spring has no threshold: when a contact
-    opens, the law erases it with its moment, and that energy is counted nowhere (Ē -25
-    to -36 % without this ledger). Every CONTACT_PASS_S of simulated time one pass over
+    opens, the law erases it with its moment, and that energy is counted nowhere (Ē
+    without this ledger: IMPACT.md). Every CONTACT_PASS_S of simulated time one pass over
     the interactions notes each contact by (id1, id2, iterMadeReal), so that a contact that
     opened and closed again between two passes counts as a new one, and keeps a reference
     to the physics object of each contact it sees for the first time. A key seen at the
@@ -30,7 +30,7 @@ class ContactLedger:
     Shear and normal energy are not counted here. Fn goes to 0 as a contact opens and
     Fs <= tan(φ) Fn follows it down, and YADE's shearDissip already counts that
     release as the contact slides. Counting their last-seen energy again
-    over-counts: measured +26 % of E(0) on the test layer.
+    over-counts (IMPACT.md).
     """
     keys = set()      # the contacts at the last pass, as packed keys
     phys = {}         # key -> the contact's physics object, kept from its first pass

@@ -213,10 +213,9 @@ def in_sweep_order(sp):
     order of x, consecutive contacts read neighbouring bodies; made in random order (a
     makeCloud cloud), each contact reads two bodies from anywhere in the scene's
     gigabytes. Grains falling or being compressed move little across x, so the order
-    holds for the rest of the run (yade_common.x_order, tests/bench). Measured in
-    bench/README.md, "Body order": at 204,000 grains the contact loop 1.3-2x faster than
-    in random order; the paper's `packed` layer, whose tiles already come nearly in
-    order of x, 1.14x per deposition step and 1.15x per impact step.
+    holds for the rest of the run (yade_common.x_order, tests/bench). The gain, at the
+    paper's size and on the `packed` layer whose tiles already come nearly in order of
+    x: bench/README.md, "Body order".
     """
     out = pack.SpherePack()   # SpherePack(list) would make a periodic packing
     for c, r in sorted(sp, key=lambda cr: cr[0][0]):

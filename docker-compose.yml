@@ -42,6 +42,10 @@ services:
     command: ["celery", "-A", "workers.app", "worker", "--loglevel=INFO", "--concurrency=1",
               "--prefetch-multiplier=1", "-Q", "grainlab"]
     environment: *grainlab-env
+    # `docker compose stop` sends SIGTERM to celery (PID 1): a warm shutdown in which running cases
+    # are interrupted and requeued within seconds (docs/reliability.md); SIGKILL only after the grace
+    stop_signal: SIGTERM
+    stop_grace_period: 25s
     volumes:
       - grainlab-data:/data
     depends_on:

@@ -34,7 +34,10 @@ class AttemptPublic(BaseModel):
     started_at: datetime
     heartbeat_at: datetime
     ended_at: datetime | None
-    outcome: str
+    outcome: str = Field(..., description=(
+        "running, done, failed, cancelled, lost (its worker stopped beating: the case was requeued, and "
+        "counts toward max_infra_retries) or interrupted (its worker was stopped, by `make down` or "
+        "SIGTERM: the case was requeued at once, not a failure)"))
     reason: str | None
 
 

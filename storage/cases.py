@@ -75,15 +75,19 @@ def finish_case(*, session: Session, case_id: int, attempt_id: int, outcome: str
 
 
 def requeue_case(*, session: Session, case_id: int, attempt_id: int, outcome: str, reason: str) -> None:
-    """Close an attempt that did not finish through no fault of the physics; the case waits again."""
+    """Close an attempt that did not finish through no fault of the physics (``lost``: its worker
+    stopped beating; ``interrupted``: its worker was stopping); the case waits again, with the reason."""
     now = utcnow()
     session.execute(update(Attempt).where(Attempt.id == attempt_id)
                     .values(outcome=outcome, reason=reason, ended_at=now))
+    status = session.scalar(select(Case.status).where(Case.id == case_id)) or {}
     session.execute(update(Case).where(Case.id == case_id, Case.state == "running")
-                    .values(state="queued", progress=0.0, updated_at=now))
+                    .values(state="queued", progress=0.0, reason=f"requeued: {reason}", updated_at=now,
+                            status={k: v for k, v in status.items() if k != "eta_s"}))
 
 
 def infra_failures(*, session: Session, case_id: int) -> int:
+    """Attempts lost with their worker (max_infra_retries); an ``interrupted`` one is not a failure."""
     return session.scalar(select(func.count()).where(Attempt.case_id == case_id, Attempt.outcome == "lost")) or 0
 
 

@@ -117,7 +117,8 @@ class Attempt(Base):
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None] = mapped_column(default=None)
-    outcome: Mapped[str] = mapped_column(String(16), default="running")  # running|done|failed|cancelled|lost
+    # running|done|failed|cancelled|lost (its worker stopped beating)|interrupted (its worker stopped)
+    outcome: Mapped[str] = mapped_column(String(16), default="running")
     reason: Mapped[str | None] = mapped_column(Text, default=None)
     log_path: Mapped[str | None] = mapped_column(Text, default=None)
 

@@ -1,4 +1,5 @@
-"""Run one YADE child process: stream its log, report progress, stop it on cancel or time limit."""
+"""Run one YADE child process: stream its log, report progress, stop it on cancel, time limit or a
+worker's stop."""
 
 from __future__ import annotations
 
@@ -25,13 +26,16 @@ class ChildOutcome:
     tail: str
     cancelled: bool = False
     timed_out: bool = False
+    interrupted: bool = False  # stopped because the worker is stopping (workers/stopping.py)
     wall_s: float = 0.0
 
     @property
     def ok(self) -> bool:
-        return self.returncode == 0 and not self.cancelled and not self.timed_out
+        return self.returncode == 0 and not self.cancelled and not self.timed_out and not self.interrupted
 
     def reason(self) -> str:
+        if self.interrupted:
+            return f"interrupted by the worker's stop after {self.wall_s:.0f} s"
         if self.cancelled:
             return "cancelled by request"
         if self.timed_out:
@@ -41,11 +45,13 @@ class ChildOutcome:
 
 
 def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limit_s: float,
-              on_tick: Callable[[dict[str, Any] | None], bool], tick_s: float = 1.0) -> ChildOutcome:
+              on_tick: Callable[[dict[str, Any] | None], bool], tick_s: float = 1.0,
+              interrupted: Callable[[], bool] = lambda: False) -> ChildOutcome:
     """Run ``argv`` in its own process group.
 
     ``on_tick(latest_progress)`` is called about every ``tick_s``; it returns
     False to stop the child (a cancel). The child is killed at ``time_limit_s``.
+    ``interrupted()`` true (the worker is stopping) ends it through ``stop_interrupted``.
     """
     tail: collections.deque[str] = collections.deque(maxlen=TAIL_LINES)
     latest: dict[str, Any] = {}
@@ -78,6 +84,10 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
                     break
                 except subprocess.TimeoutExpired:
                     pass
+                if interrupted():
+                    outcome.interrupted = True
+                    stop_interrupted(proc)
+                    break
                 with lock:
                     snapshot = dict(latest) if latest else None
                 if not on_tick(snapshot):
@@ -95,6 +105,15 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
     with lock:
         outcome.tail = "\n".join(tail)
     return outcome
+
+
+def stop_interrupted(proc: subprocess.Popen) -> None:
+    """How a worker's stop ends a running child, within the stop's grace (`make down` allows 30 s).
+
+    The hook for checkpoints (issue 29): a child that can save its state is to be asked here to
+    write its checkpoint and exit. Until then it is stopped as a cancel stops it.
+    """
+    _kill_group(proc)
 
 
 def _kill_group(proc: subprocess.Popen, grace_s: float = 2.0) -> None:

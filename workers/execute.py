@@ -29,7 +29,7 @@ from storage import specimens as specimen_store
 from storage.db import session_scope
 from storage.studies import NotFound
 
-from . import dispatch
+from . import dispatch, stopping
 from .child import ChildOutcome, run_child
 
 log = logging.getLogger("grainlab.worker")
@@ -57,7 +57,8 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir)
     argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
     return run_child([*isolation_prefix(), *argv], env=child_env(threads, settings.yade_allocator),
-                     log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick)
+                     log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick,
+                     interrupted=stopping.requested)
 
 
 @functools.lru_cache(maxsize=1)
@@ -139,6 +140,8 @@ def run_case(case_id: int) -> None:
         _finish(case_id, attempt_id, "failed", reason=f"could not start YADE: {exc}")
         return
     _keep_log(out_dir, f"results/case-{case_id:08d}/attempt-{number:03d}.log")
+    if outcome.interrupted:
+        _requeue_interrupted(case_id, attempt_id, outcome.reason(), out_dir)
     if outcome.cancelled:
         _finish(case_id, attempt_id, "cancelled", reason="cancelled by request")
     elif not outcome.ok:
@@ -146,6 +149,18 @@ def run_case(case_id: int) -> None:
     else:
         _store_result(case_id, attempt_id, number, kind_name, params, case_hash, specimen_yade, out_dir)
     shutil.rmtree(out_dir, ignore_errors=True)
+
+
+def _requeue_interrupted(case_id: int, attempt_id: int, reason: str, out_dir: Path) -> None:
+    """A worker's stop: the attempt ends ``interrupted`` (not a failure, not ``lost``) and the case is
+    queued again at once; its message goes back to the queue (workers/stopping.py). A checkpoint the
+    child wrote (child.stop_interrupted) is what the next attempt will resume from."""
+    with session_scope() as session:
+        case_store.requeue_case(session=session, case_id=case_id, attempt_id=attempt_id,
+                                outcome="interrupted", reason=reason)
+    log.info("case %s interrupted and requeued: %s", case_id, reason)
+    shutil.rmtree(out_dir, ignore_errors=True)
+    raise stopping.Interrupted(reason)
 
 
 def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, params: dict[str, Any],
@@ -260,6 +275,11 @@ def prepare_specimen(specimen_id: str) -> None:
         outcome = _launch(kind_name, params, "prepare", target, out_dir, on_tick)
     except OSError as exc:
         outcome = ChildOutcome(returncode=None, tail=f"could not start YADE: {exc}")
+    if outcome.interrupted:  # back to pending, not failed: the next worker prepares it
+        with session_scope() as session:
+            specimen_store.reset_specimen(session=session, specimen_id=specimen_id, reason=outcome.reason())
+        shutil.rmtree(out_dir, ignore_errors=True)
+        raise stopping.Interrupted(outcome.reason())
     if outcome.cancelled:  # nobody waits for it: back to pending, a later study prepares it afresh
         log.info("specimen %s: preparation stopped, no case waits on it", specimen_id)
         with session_scope() as session:

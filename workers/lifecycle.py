@@ -1,5 +1,6 @@
 """A worker's lifecycle: fresh database connections in each pool process; in the main process a
-beat that keeps its beacon (core/fleet.py, read by /api/health) and sweeps every other beat."""
+beat that keeps its beacon (core/fleet.py, read by /api/health) and sweeps every other beat; at a
+warm shutdown, the running cases interrupted and requeued (workers/stopping.py)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,13 @@ import threading
 from concurrent.futures import Future, wait
 
 import redis
-from celery.signals import worker_process_init, worker_ready, worker_shutdown
+from celery.signals import worker_process_init, worker_ready, worker_shutdown, worker_shutting_down
 
 from core import fleet
 from core.config import get_settings
 from storage.db import reset_engine
 
+from . import stopping
 from .execute import worker_yade_version
 from .sweeper import sweep
 
@@ -21,12 +23,14 @@ log = logging.getLogger("grainlab.sweeper")
 FIRST_BEAT_WAIT_S = 10.0  # how long the first beat waits for the launcher's --version
 _stopping = threading.Event()
 _beacon_lock = threading.Lock()
+_pool: list[object] = []  # the main process's task pool, once it is ready
 
 
 @worker_process_init.connect
 def _fresh_process(**_: object) -> None:
     """A forked pool process opens its own database connections and asks for its YADE version once."""
     reset_engine()
+    stopping.install_in_pool_process()
     threading.Thread(target=worker_yade_version, name="grainlab-yade-version", daemon=True).start()
 
 
@@ -68,6 +72,21 @@ def _start_beat(**_: object) -> None:
             _stopping.wait(settings.heartbeat_s)
 
     threading.Thread(target=loop, name="grainlab-sweeper", daemon=True).start()
+
+
+@worker_ready.connect
+def _keep_pool(sender: object, **_: object) -> None:
+    _pool[:] = [getattr(sender, "pool", None)]  # the consumer's pool: its processes are told of a stop
+
+
+@worker_shutting_down.connect
+def _interrupt_running(**_: object) -> None:
+    """Celery's warm shutdown waits for running tasks: ask them to stop now and requeue their work."""
+    try:
+        pids = (_pool[0].info or {}).get("processes", []) if _pool and _pool[0] is not None else []
+    except Exception:  # noqa: BLE001 - a pool without process info (solo, threads) runs tasks here
+        pids = []
+    stopping.relay(pids)
 
 
 @worker_shutdown.connect

@@ -2,6 +2,9 @@
 // Case page: every recorded variable plotted, parameters, summary, specimen, provenance, attempts, log tail.
 const caseId = document.getElementById("case").dataset.caseId;
 const FINISHED = ["done", "failed", "cancelled"];
+// attempts that ended through no fault of the case: it was queued again, and runs on the next worker
+const REQUEUED = { interrupted: "requeued: its worker was stopped (make down, SIGTERM); not a failure",
+  lost: "requeued: its worker stopped beating; counts toward the retries after lost workers" };
 const SCALE = { Pa: [1e-3, "kPa"], N: [1e-3, "kN"], J: [1e-3, "kJ"] };
 let kinds = null, plotted = false, timer = null;
 
@@ -71,7 +74,8 @@ async function load() {
   }));
   document.querySelector("#case-attempts tbody").replaceChildren(...(c.attempts.length ? c.attempts.map((a) => grainlab.el("tr", {},
     ...[a.number, a.worker || "", new Date(a.started_at).toLocaleString(), a.ended_at ? new Date(a.ended_at).toLocaleString() : "", a.outcome, a.reason || ""]
-      .map((v) => grainlab.el("td", {}, v)))) : [grainlab.el("tr", {}, grainlab.el("td", { colspan: "6", class: "muted" }, c.cache_hit ? "none: the result was reused" : "none yet"))]));
+      .map((v, i) => grainlab.el("td", i === 4 ? { title: REQUEUED[a.outcome], class: REQUEUED[a.outcome] && "muted" } : {},
+        i === 4 && REQUEUED[a.outcome] ? `${v} (requeued)` : v)))) : [grainlab.el("tr", {}, grainlab.el("td", { colspan: "6", class: "muted" }, c.cache_hit ? "none: the result was reused" : "none yet"))]));
   const log = await grainlab.readerText(`/api/cases/${caseId}/log?lines=120`);
   const pre = document.getElementById("case-log");
   document.getElementById("log-needs-token").hidden = log.status !== 401;

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import os
 import sys
@@ -223,9 +224,17 @@ def cmd_status(args: argparse.Namespace) -> int:
             rows.append([c["id"], c["state"], f"{c['progress']:.0%}"]
                         + [_num((c.get("point") or {}).get(n, c["params"].get(n))) for n in swept]
                         + [_num(c["summary"][k]) if k in (c.get("summary") or {}) else "" for k in summary_keys]
-                        + ["yes" if c.get("cache_hit") else "", reason[:60]])
-        print(_table(rows, ["CASE", "STATE", "PROGRESS", *swept, *summary_keys, "CACHED", "REASON"]))
+                        + [_attempts(c), "yes" if c.get("cache_hit") else "", reason[:60]])
+        print(_table(rows, ["CASE", "STATE", "PROGRESS", *swept, *summary_keys, "ATTEMPTS", "CACHED", "REASON"]))
         return EXIT_OK
+
+
+def _attempts(case: dict) -> str:
+    """A case's attempts, with those that ended through no fault of the case: "2 (1 interrupted)"."""
+    attempts = case.get("attempts") or []
+    requeued = collections.Counter(a["outcome"] for a in attempts if a["outcome"] in ("interrupted", "lost"))
+    notes = ", ".join(f"{n} {outcome}" for outcome, n in sorted(requeued.items()))
+    return f"{len(attempts)} ({notes})" if notes else str(len(attempts) or "")
 
 
 def cmd_fetch(args: argparse.Namespace) -> int:

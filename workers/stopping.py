@@ -22,6 +22,10 @@ RELAY_SIGNAL = signal.SIGUSR2  # unused by Celery's pool processes (SIGUSR1 is t
 log = logging.getLogger("grainlab.worker")
 _requested = threading.Event()
 _busy = threading.Event()  # this process runs a case or a preparation
+_terms = 0  # SIGTERMs this pool process received
+_in_pool = False  # a pool process (in the main process SIGTERM is Celery's warm shutdown)
+_previous: list[object] = [signal.SIG_DFL]  # the SIGTERM handler ours stands in front of (billiard's)
+LINGER_S = 2.0  # a pool process told to end by SIGTERM ends this long after its interrupted task
 
 
 class Interrupted(Exception):
@@ -38,12 +42,29 @@ def request() -> None:
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
-    if _busy.is_set() and not _requested.is_set():
+    global _terms
+    _terms += 1  # counted apart from the relay: a group's SIGTERM and the relay arrive together
+    if _busy.is_set() and _terms == 1:
         _requested.set()  # the running child is stopped at its next tick (workers/child.py)
         return
-    # idle, or told a second time: end now, as a pool process does without this handler
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    os.kill(os.getpid(), signal.SIGTERM)
+    _end_now(signum, frame)  # idle, or told a second time: end now, as without this handler
+
+
+def _end_now(signum: int, frame: object) -> None:
+    previous = _previous[0]
+    signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+    if callable(previous):
+        previous(signum, frame)  # billiard's: exits through the finally blocks
+    else:
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _handle_sigterm() -> None:
+    """Put our SIGTERM handler in front of billiard's, which it installs after worker_process_init."""
+    current = signal.getsignal(signal.SIGTERM)
+    if current is not _on_sigterm:
+        _previous[0] = current
+        signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 def _on_relay(signum: int, frame: object) -> None:
@@ -51,9 +72,10 @@ def _on_relay(signum: int, frame: object) -> None:
 
 
 def install_in_pool_process() -> None:
-    """Handle SIGTERM and the main process's relay in a freshly forked pool process."""
+    """Handle the main process's relay in a freshly forked pool process (SIGTERM: ``guard``)."""
+    global _terms, _in_pool
     _requested.clear()
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    _terms, _in_pool = 0, True
     signal.signal(RELAY_SIGNAL, _on_relay)
 
 
@@ -74,6 +96,8 @@ def guard(what: str) -> Iterator[None]:
     if requested():
         log.info("%s: not started, the worker is stopping; back to the queue", what)
         raise Reject("the worker is stopping", requeue=True)
+    if _in_pool:
+        _handle_sigterm()
     _busy.set()
     try:
         yield
@@ -82,3 +106,6 @@ def guard(what: str) -> Iterator[None]:
         raise Reject(str(exc), requeue=True) from exc
     finally:
         _busy.clear()
+        if _terms:  # told to end: so it does once the task's answer is sent, as without our handler
+            signal.signal(signal.SIGTERM, _end_now)
+            threading.Timer(LINGER_S, os.kill, (os.getpid(), signal.SIGTERM)).start()

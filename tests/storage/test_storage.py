@@ -112,6 +112,26 @@ def test_a_finished_case_keeps_its_last_status_but_no_time_left(settings_env):
         assert case_store.get_case(session=s, case_id=cid).status == {"phase": "shear"}
 
 
+def test_an_interrupted_attempt_requeues_its_case_and_is_no_infrastructure_failure(settings_env):
+    with session_scope() as s:
+        cid = _study(s, beta=(0.0,)).cases[0].id
+        for outcome in ("interrupted", "interrupted", "lost"):
+            attempt = case_store.claim_case(session=s, case_id=cid, worker="w1")
+            case_store.record_progress(session=s, case_id=cid, attempt_id=attempt.id, progress=0.5,
+                                       status={"phase": "shear", "eta_s": 9.0})
+            case_store.requeue_case(session=s, case_id=cid, attempt_id=attempt.id, outcome=outcome,
+                                    reason=f"{outcome} at 50 %")
+            case = case_store.get_case(session=s, case_id=cid, with_attempts=True)
+            # queued again at once, saying why, with no time left to show
+            assert (case.state, case.progress, case.reason) == ("queued", 0.0, f"requeued: {outcome} at 50 %")
+            assert case.status == {"phase": "shear"}
+            s.expire_all()
+        # only the lost attempt counts toward max_infra_retries
+        assert case_store.infra_failures(session=s, case_id=cid) == 1
+        assert [a.outcome for a in case_store.get_case(session=s, case_id=cid, with_attempts=True).attempts] == \
+            ["interrupted", "interrupted", "lost"]
+
+
 def test_specimen_is_claimed_once_and_releases_its_cases(settings_env):
     with session_scope() as s:
         study = _study(s)

@@ -93,6 +93,8 @@ def relay(pids: Iterable[int]) -> None:
 def guard(what: str) -> Iterator[None]:
     """Run a task's work so that a stop requeues its message (Celery's ``Reject(requeue=True)``):
     before it starts, or once it has closed its attempt after ``Interrupted``."""
+    if _terms:  # this pool process was told to end: it does before taking more work, and Celery
+        _end_now(signal.SIGTERM, None)  # requeues the message of a process lost (task_reject_on_worker_lost)
     if requested():
         log.info("%s: not started, the worker is stopping; back to the queue", what)
         raise Reject("the worker is stopping", requeue=True)

@@ -153,8 +153,9 @@ def run_case(case_id: int) -> None:
 
 def _requeue_interrupted(case_id: int, attempt_id: int, reason: str, out_dir: Path) -> None:
     """A worker's stop: the attempt ends ``interrupted`` (not a failure, not ``lost``) and the case is
-    queued again at once; its message goes back to the queue (workers/stopping.py). A checkpoint the
-    child wrote (child.stop_interrupted) is what the next attempt will resume from."""
+    queued again at once; its message goes back to the queue (workers/stopping.py). The hook for
+    checkpoints: one the child writes when asked (child.stop_interrupted) is to be kept here, before
+    the scratch directory goes, for the next attempt to resume from."""
     with session_scope() as session:
         case_store.requeue_case(session=session, case_id=case_id, attempt_id=attempt_id,
                                 outcome="interrupted", reason=reason)

@@ -31,14 +31,25 @@ RESULT_ARRAYS, RESULT_META = "result.npz", "result.json"  # a run's arrays and i
 SPECIMEN_META = "specimen.json"  # what a preparation says of the specimen or layer it wrote
 
 
+# wall time between two checkpoints of a running case (simulations/TRIAXIAL.md, "Checkpoints")
+CHECKPOINT_INTERVAL_S = 300.0
+
+
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
-              output_dir: Path, threads: int = 1) -> Path:
+              output_dir: Path, threads: int = 1, checkpoint_dir: Path | None = None,
+              checkpoint_interval_s: float = CHECKPOINT_INTERVAL_S) -> Path:
     """Write the child's job file into ``output_dir`` and return its path.
 
     It carries every parameter of the kind's model, validated (a dict is validated here, so
     parameters stored before one was added get its default), and what the service owns that
     the child needs: the key of the specimen the case starts from and the parameters it
     depends on. The scripts read nothing else that can change a figure and hold no defaults.
+
+    checkpoint_dir (default ``output_dir/checkpoint``; "" for none) and checkpoint_interval_s
+    are where and how often (wall time) a run saves its state to resume from; the kind's
+    physics_version goes along so a checkpoint of another physics is never resumed. Both are
+    execution settings, not parameters: writing a checkpoint does not move a figure
+    (simulations/TRIAXIAL.md, "Checkpoints").
     """
     if mode not in ("prepare", "run"):
         raise ValueError(f"mode must be prepare or run, not {mode!r}")
@@ -46,7 +57,11 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     job = {"kind": kind.name, "params": model.model_dump(mode="json"), "mode": mode,
            "specimen_path": str(specimen_path), "output_dir": str(output_dir),
            "specimen_key": kind.specimen_key(model), "specimen_fields": list(kind.specimen_fields),
-           "threads": int(threads)}  # command()'s -j: the child checks the two agree
+           "threads": int(threads),  # command()'s -j: the child checks the two agree
+           "checkpoint_dir": "" if checkpoint_dir == "" else str(checkpoint_dir or output_dir / "checkpoint"),
+           "checkpoint_interval_s": float(checkpoint_interval_s), "physics_version": kind.physics_version}
+    if not job["checkpoint_interval_s"] > 0:
+        raise ValueError(f"checkpoint_interval_s must be > 0, not {checkpoint_interval_s!r}")
     output_dir.mkdir(parents=True, exist_ok=True)
     path = output_dir / JOB_FILE
     path.write_text(json.dumps(job, indent=1))

@@ -35,6 +35,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(sys._getframe().f_code.co_fil
 
 import numpy as np  # noqa: E402
 
+import yade_checkpoint as yk  # noqa: E402
 import yade_common as yc  # noqa: E402
 import yade_job as yj  # noqa: E402
 from yade import pack  # noqa: E402
@@ -391,7 +392,57 @@ def record(force=False):
     return ea
 
 
+# what the shear's records need to continue, besides the scene (yade_checkpoint.py)
+SHEAR_STATE = ("h0", "w0", "d0", "vs", "d_mean", "eps_dot", "next_record", "last_eps", "last_t",
+               "iter_shear0", "first_record_pending")
+
+
+def case_fraction():
+    """How far the case is, as its progress bar counts it."""
+    a, b = job.run_span
+    return a + (b - a) * min(1.0, (S.last_eps or 0.0) / float(P["axial_strain_max"]))
+
+
+def checkpoint(ck, spec, at):
+    """The shear's state saved with the scene; `at` names the point ("shear_start", "shear")."""
+    state = {k: getattr(S, k) for k in SHEAR_STATE}
+    state.update(at=at, spec=spec, warnings=list(yj.WARNINGS), will_prepare=bool(job.will_prepare),
+                 run_span=list(job.run_span), progress=job.progress.last, fraction=case_fraction(),
+                 shear_wall_s=time.time() - S.t_shear0, iteration=int(O.iter), time=float(O.time))
+    ck.save(state, {k: np.asarray(v, dtype=np.float64) for k, v in S.rec.items()})
+
+
+def resume(folder, state, arrays):
+    """The shear continued from a checkpoint: its scene loaded as a specimen is (its contacts
+    made again, as the uninterrupted run makes them at that pause) and S put back."""
+    note = yc.renewal_warning(yc.load_scene(os.path.join(folder, yk.SCENE)))
+    if note:
+        warn(note)
+    S.phase, S.stage = "shear", "prepared"
+    S.sphere_ids = [b.id for b in O.bodies if isinstance(b.shape, Sphere)]
+    for k in SHEAR_STATE:
+        setattr(S, k, state[k])
+    S.rec = {k: [float(x) for x in arrays[k]] for k in arrays}
+    S.t_shear0 = time.time() - state["shear_wall_s"]
+    job.will_prepare = state["will_prepare"]
+    job.prep_span, job.run_span = None, tuple(state["run_span"])
+    job.progress.last = state["progress"]
+    for w in state["warnings"]:
+        if w not in yj.WARNINGS:
+            yj.WARNINGS.append(w)
+    if not S.first_record_pending:
+        # the controller's wall stiffnesses are not saved (start_shear): computed at every
+        # step until the next tick instead of 0 for up to stiffnessUpdateInterval steps
+        find_engine(TriaxialStressController).stiffnessUpdateInterval = 1
+        S.stiffness_pending = True
+    return state["spec"], {"at": state["at"], "iteration": state["iteration"], "time": state["time"],
+                           "fraction": state["fraction"]}
+
+
 def shear_tick():
+    if getattr(S, "stiffness_pending", False):
+        S.stiffness_pending = False
+        find_engine(TriaxialStressController).stiffnessUpdateInterval = 10
     if S.first_record_pending:
         S.first_record_pending = False
         find_engine(TriaxialStressController).stiffnessUpdateInterval = 10
@@ -419,14 +470,27 @@ yj.install_hooks(
 # ------------------------------------------------------------------- main
 
 def main():
-    spec = yj.starting_specimen(job, S, prepare, load_specimen)
-    if spec is None:
-        return 0
+    ck = yk.Checkpoints(job, "triaxial") if job.mode == "run" else None
+    found = ck.latest() if ck else None
+    resumed_from = None
+    if found:
+        spec, resumed_from = resume(*found)
+    else:
+        spec = yj.starting_specimen(job, S, prepare, load_specimen)
+        if spec is None:
+            return 0
+        start_shear()
+        checkpoint(ck, spec, "shear_start")
 
-    start_shear()
+    def between():
+        if ck.due():
+            checkpoint(ck, spec, "shear")
+
     timing = yc.PhaseTiming("shear")
-    # the contacts made again every shear_renewal_steps, exactly (yade_common.run_renewing)
-    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=int(P["shear_renewal_steps"]))
+    # the contacts made again every shear_renewal_steps, exactly (yade_common.run_renewing);
+    # a checkpoint, when due, at the pause before a renewal
+    yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=int(P["shear_renewal_steps"]),
+                    between=between)
     timing.dump()
     yj.check_error(S)
     if S.diverged:
@@ -480,7 +544,9 @@ def main():
         volumetric_strain_sign="contraction_positive",
         axial_strain_definition="engineering, 1 - h/h0 from the start of shear, compression positive",
         volumetric_strain_definition="1 - V/V0 from the start of shear (contraction positive, dilation negative)",
-        specimen=spec)
+        specimen=spec, resumed_from=resumed_from,
+        checkpoints={"written": ck.written, "save_wall_s": ck.save_wall_s, "interval_s": ck.interval})
+    ck.remove_all()
     job.progress.emit(1.0, "shear")
     return 0
 

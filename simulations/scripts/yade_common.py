@@ -289,7 +289,7 @@ def load_scene(path):
     return renew_contacts()
 
 
-def run_renewing(finished, every, renew=None):
+def run_renewing(finished, every, renew=None, between=None):
     """O.run until finished() says the script paused the scene for good (its stage
     is done, or it failed), making the contacts again every `every` iterations (the
     case's parameter; 0: never).
@@ -301,7 +301,9 @@ def run_renewing(finished, every, renew=None):
     new contact objects, so a phase that keys anything on the contacts' identity
     must note them again (the impact's contact ledger: impact.renew_during_impact,
     passed as `renew` in place of renew_contacts); and it takes one zero-time
-    iteration, which shifts iteration-periodic engines by one."""
+    iteration, which shifts iteration-periodic engines by one. between(): called at each
+    pause before the renewal (a checkpoint, yade_checkpoint.py), where the scene is as a
+    resumed run's O.load finds it."""
     if every <= 0:
         O.run()
         O.wait()
@@ -313,6 +315,8 @@ def run_renewing(finished, every, renew=None):
             # iteration, which would end the script's next O.run() there
             O.stopAtIter = 0
             return
+        if between:
+            between()
         (renew or renew_contacts)()
 
 

@@ -30,7 +30,8 @@ EXIT_BAD_INPUT = 2
 MATERIAL_PARAMS = ("seed", "mean_radius_m", "radius_spread", "particle_density_kg_m3", "normal_modulus_mpa",
                    "stiffness_ratio", "friction_angle_deg", "beta_r", "rolling_law", "damping")
 # what simulations/runner.write_job puts in every job file besides the parameters
-JOB_KEYS = ("kind", "mode", "output_dir", "specimen_path", "specimen_key", "specimen_fields", "threads")
+JOB_KEYS = ("kind", "mode", "output_dir", "specimen_path", "specimen_key", "specimen_fields", "threads",
+            "checkpoint_dir", "checkpoint_interval_s", "physics_version")
 
 
 def bad_input(message):
@@ -80,6 +81,11 @@ def read_job(names, argv=None):
     # the thread count moves a run's last digits: the job states the one it is recorded with
     if job["threads"] != O.numThreads:
         bad_input("%s: threads is %r, but YADE runs %d (yade -j)" % (args[0], job["threads"], O.numThreads))
+    interval = job["checkpoint_interval_s"]
+    if isinstance(interval, bool) or not isinstance(interval, (int, float)) or not interval > 0:
+        bad_input("%s: checkpoint_interval_s must be a number > 0, got %r" % (args[0], interval))
+    if not isinstance(job["checkpoint_dir"], str):
+        bad_input("%s: checkpoint_dir must be a path or \"\" (none), got %r" % (args[0], job["checkpoint_dir"]))
     return job
 
 
@@ -150,6 +156,9 @@ class Job:
         self.specimen = job["specimen_path"]
         self.specimen_key = job["specimen_key"]   # the service's CaseKind.specimen_key
         self.threads = job["threads"]
+        self.checkpoint_dir = job["checkpoint_dir"]          # "": this run keeps no checkpoints
+        self.checkpoint_interval_s = float(job["checkpoint_interval_s"])
+        self.physics_version = job["physics_version"]
         self.specimen_params = {k: self.params[k] for k in job["specimen_fields"]}
         os.makedirs(self.out, exist_ok=True)
         # a run makes its specimen first when no file holds it yet

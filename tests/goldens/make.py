@@ -63,7 +63,8 @@ GOLDENS = (
 # what a child reports that measures the machine, not the physics
 _SPEED = ("wall", "particle_steps_per_s")
 # what echoes the input or names the code rather than a result of the run
-_NOT_FIGURES = {"prep_key", "prep_params", "script_sha256", "yade_version", "threads", "warnings"}
+_NOT_FIGURES = {"prep_key", "prep_params", "script_sha256", "yade_version", "threads", "warnings",
+                "checkpoints", "resumed_from"}  # where a run saved and resumed: not figures
 
 
 def scalars(meta: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -191,3 +191,34 @@ def test_a_job_whose_threads_differ_from_yades_is_refused(tmp_path):
     proc = _run_child(kind, job, tmp_path)   # yade -j 1
     assert proc.returncode == EXIT_BAD_INPUT, proc.stderr[-2000:]
     assert "threads is 2, but YADE runs 1" in proc.stderr, proc.stderr[-2000:]
+
+
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
+@pytest.mark.parametrize("key", ["checkpoint_dir", "checkpoint_interval_s", "physics_version"])
+def test_a_job_lacking_a_checkpoint_key_is_refused_naming_it(key, tmp_path):
+    kind = KINDS["triaxial"]
+    job = _good_job(kind, tmp_path)
+    del job[key]
+    proc = _run_child(kind, job, tmp_path)
+    assert proc.returncode == EXIT_BAD_INPUT, proc.stderr[-2000:]
+    assert f"lacks {key!r}" in proc.stderr, proc.stderr[-2000:]
+
+
+@pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
+def test_a_job_with_a_checkpoint_interval_not_above_zero_is_refused(tmp_path):
+    kind = KINDS["triaxial"]
+    job = _good_job(kind, tmp_path)
+    job["checkpoint_interval_s"] = 0
+    proc = _run_child(kind, job, tmp_path)
+    assert proc.returncode == EXIT_BAD_INPUT, proc.stderr[-2000:]
+    assert "checkpoint_interval_s must be a number > 0, got 0" in proc.stderr, proc.stderr[-2000:]
+
+
+def test_write_job_states_where_and_how_often_the_child_checkpoints(tmp_path):
+    kind = KINDS["triaxial"]
+    job = _good_job(kind, tmp_path)
+    assert job["checkpoint_dir"] == str(tmp_path / "out" / "checkpoint")
+    assert job["checkpoint_interval_s"] > 0 and job["physics_version"] == kind.physics_version
+    with pytest.raises(ValueError, match="checkpoint_interval_s"):
+        write_job(kind=kind, params=SMALL["triaxial"], mode="run", specimen_path=tmp_path / "s.yade.gz",
+                  output_dir=tmp_path, checkpoint_interval_s=0)

@@ -4,9 +4,9 @@
 
 About N grains of radius 0.1 m in a hexagonal packing in a box, each touching its 12
 neighbours (more contacts than a triaxial specimen's 4-5 per grain: an upper bound), with
-the triaxial kind's contact law, then STEPS steps timed, then REPEAT checkpoints written into DIR exactly as the triaxial shear writes
-them (yade_checkpoint.Checkpoints.save: the scene, the state, the sha256 manifest). Prints
-one JSON line: ms per step, seconds per checkpoint, contacts, the scene file's size.
+the triaxial kind's contact law; REPEAT checkpoints written into DIR after the first step,
+exactly as the triaxial shear writes them (yade_checkpoint.Checkpoints.save: the scene, the
+state, the sha256 manifest), then STEPS steps timed. Prints one JSON line: ms per step, seconds per checkpoint, contacts, the scene file's size.
 """
 import json
 import os
@@ -39,9 +39,8 @@ O.engines = [
     NewtonIntegrator(damping=0.7),
 ]
 O.dt = 0.5 * utils.PWaveTimeStep()
-t0 = time.time()
-O.run(steps, True)
-ms_per_step = (time.time() - t0) / steps * 1e3
+O.step()   # the collider makes the contacts
+contacts = O.interactions.countReal()
 
 
 class Job:   # what Checkpoints reads of a job
@@ -55,7 +54,10 @@ for _ in range(repeat):
     ck.save({"bench": True}, records)
     O.run(1, True)   # a new iteration: a new folder
 folder = os.path.join(out, sorted(os.listdir(out))[-1])
+t0 = time.time()
+O.run(steps, True)
+ms_per_step = (time.time() - t0) / steps * 1e3
 print("CHECKPOINT_COST " + json.dumps({
-    "particles": len(O.bodies) - 6, "contacts": O.interactions.countReal(), "ms_per_step": ms_per_step,
+    "particles": len(O.bodies) - 6, "contacts": contacts, "ms_per_step": ms_per_step,
     "save_s": ck.save_wall_s, "scene_bytes": os.path.getsize(os.path.join(folder, yk.SCENE))}))
 ck.remove_all()

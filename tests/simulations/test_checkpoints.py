@@ -172,3 +172,16 @@ def test_a_checkpoint_of_another_job_is_skipped(work, uninterrupted):
     assert result["resumed_from"] is None
     assert any("belongs to another job (params.beta_r differ)" in w for w in result["warnings"]), result["warnings"]
     assert result["attrs"]["peak_deviatoric_stress"] != uninterrupted[0]["attrs"]["peak_deviatoric_stress"]
+
+
+def test_the_cost_benchmark_times_checkpoints(tmp_path):
+    # bench/yade/checkpoint_cost.py at tiny scale, so that bench/README.md's command keeps working
+    script = Path(__file__).resolve().parents[2] / "bench" / "yade" / "checkpoint_cost.py"
+    proc = subprocess.run(["yade", "-n", "-j", "1", "-x", str(script), "100", "5", "2", str(tmp_path / "ck")],
+                          env=child_env(), capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("CHECKPOINT_COST ")]
+    assert proc.returncode == 0 and line, proc.stderr[-2000:]
+    cost = json.loads(line[0].split(" ", 1)[1])
+    assert len(cost["save_s"]) == 2 and all(s > 0 for s in cost["save_s"])
+    assert cost["contacts"] > cost["particles"] > 0 and cost["scene_bytes"] > 0
+    assert not list((tmp_path / "ck").iterdir())

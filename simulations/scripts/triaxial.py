@@ -473,7 +473,16 @@ def main():
     ck = yk.Checkpoints(job, "triaxial") if job.mode == "run" else None
     found = ck.latest() if ck else None
     resumed_from = None
-    if found:
+    if found and found[1]["at"] == "shear_start" and job.specimen and os.path.exists(job.specimen):
+        # at the start of the shear the specimen is the better checkpoint: loaded and sheared
+        # as the uninterrupted run did, it gives its figures to the bit (TRIAXIAL.md, "Checkpoints")
+        state = found[1]
+        spec = load_specimen()
+        start_shear()
+        job.will_prepare, job.run_span = state["will_prepare"], tuple(state["run_span"])
+        resumed_from = {"at": "shear_start", "iteration": state["iteration"], "time": state["time"],
+                        "fraction": state["fraction"], "scene": "specimen"}
+    elif found:
         spec, resumed_from = resume(*found)
     else:
         spec = yj.starting_specimen(job, S, prepare, load_specimen)

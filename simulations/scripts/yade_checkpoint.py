@@ -160,3 +160,7 @@ class Checkpoints:
         if self.dir:
             for name in self._folders():
                 self._remove(name)
+            try:
+                os.rmdir(self.dir)   # the folder too, when nothing else is in it
+            except OSError:
+                pass

@@ -36,14 +36,14 @@ def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval
 
 
 def _newest_fraction(ck: Path) -> float:
-    """The case's fraction at the newest whole checkpoint in ck (0 if none)."""
+    """The case's fraction at the newest whole checkpoint in ck (-1 if none)."""
     try:
         for c in sorted(ck.iterdir(), reverse=True):
             if (c / "manifest.json").exists():
                 return json.loads((c / "state.json").read_text())["fraction"]
     except (OSError, ValueError):   # the child is writing or pruning a folder: look again
         pass
-    return 0.0
+    return -1.0
 
 
 def run(job: Path, kill_at: float | None = None) -> dict | None:
@@ -100,7 +100,7 @@ def test_writing_checkpoints_does_not_move_the_golden_figures(tmp_path):
     assert set(now) == set(stored["arrays"])
     for name, values in stored["arrays"].items():
         assert np.array_equal(now[name], values), name
-    assert not list((tmp_path / "ck").iterdir())   # removed once the result is written
+    assert not (tmp_path / "ck").exists()   # removed once the result is written
 
 
 def test_a_run_killed_at_60_percent_resumes_and_ends_as_the_uninterrupted_one(work, uninterrupted):
@@ -130,7 +130,23 @@ def test_a_run_killed_at_60_percent_resumes_and_ends_as_the_uninterrupted_one(wo
     for name in ("peak_deviatoric_stress", "final_volumetric_strain", "final_porosity"):
         assert result["attrs"][name] == pytest.approx(full["attrs"][name], rel=0.05), name
     assert result["attrs"]["shear_iterations"] == pytest.approx(full["attrs"]["shear_iterations"], rel=0.05)
-    assert not checkpoints(work)   # removed once the result is written
+    assert not (work / "ck").exists()   # removed once the result is written
+
+
+def test_a_run_killed_after_the_start_of_its_shear_resumes_there(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "early", SMALL, interval=3600.0)   # the start of the shear's checkpoint only
+    run(job, kill_at=0.0)
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "shear_start" and at["fraction"] == 0.0, at
+    # from the specimen, sheared as the uninterrupted run was: to the bit
+    assert at["scene"] == "specimen"
+    resumed = arrays(job)
+    for name in full_arrays:
+        assert np.array_equal(resumed[name], full_arrays[name]), name
+    assert result["attrs"]["shear_iterations"] == full["attrs"]["shear_iterations"]
 
 
 def _killed_with_checkpoints(work: Path, name: str) -> Path:
@@ -184,4 +200,4 @@ def test_the_cost_benchmark_times_checkpoints(tmp_path):
     cost = json.loads(line[0].split(" ", 1)[1])
     assert len(cost["save_s"]) == 2 and all(s > 0 for s in cost["save_s"])
     assert cost["contacts"] > cost["particles"] > 0 and cost["scene_bytes"] > 0
-    assert not list((tmp_path / "ck").iterdir())
+    assert not (tmp_path / "ck").exists()

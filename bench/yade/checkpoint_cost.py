@@ -2,11 +2,12 @@
 
     yade -n -j 1 -x bench/yade/checkpoint_cost.py N STEPS REPEAT DIR
 
-About N grains of radius 0.1 m in a hexagonal packing in a box, each touching its 12
-neighbours (more contacts than a triaxial specimen's 4-5 per grain: an upper bound), with
-the triaxial kind's contact law; REPEAT checkpoints written into DIR after the first step,
+About N grains of radius 0.1 m in a hexagonal packing in a box, each touching up to 12
+neighbours (more contacts per grain than a triaxial specimen has: an upper bound), with the
+triaxial kind's contact law; REPEAT checkpoints written into DIR after the first step,
 exactly as the triaxial shear writes them (yade_checkpoint.Checkpoints.save: the scene, the
-state, the sha256 manifest), then STEPS steps timed. Prints one JSON line: ms per step, seconds per checkpoint, contacts, the scene file's size.
+state, the sha256 manifest), then STEPS steps timed. Prints one JSON line: ms per step,
+seconds per checkpoint, contacts, the scene file's size.
 """
 import json
 import os

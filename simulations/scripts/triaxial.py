@@ -15,6 +15,9 @@ mode "prepare": cloud -> radius expansion to sigma3 (internal compaction,
 mode "run": load the specimen if it exists (else prepare and save it), then
     drained shear: x and z walls stress-controlled at sigma3, y strain-rate
     controlled, up to axial_strain_max -> output_dir/result.npz, result.json.
+    The shear checkpoints into job.json's checkpoint_dir at its start and every
+    checkpoint_interval_s, and resumes from the newest checkpoint of this job
+    found there (yade_checkpoint.py; simulations/TRIAXIAL.md, "Checkpoints").
 
 job.json carries every parameter of simulations.TriaxialParams (PARAMS below
 names them; the script has no defaults of its own), the specimen's key and the

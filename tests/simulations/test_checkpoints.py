@@ -201,3 +201,15 @@ def test_the_cost_benchmark_times_checkpoints(tmp_path):
     assert len(cost["save_s"]) == 2 and all(s > 0 for s in cost["save_s"])
     assert cost["contacts"] > cost["particles"] > 0 and cost["scene_bytes"] > 0
     assert not (tmp_path / "ck").exists()
+
+
+def test_a_checkpoint_dir_that_cannot_be_made_leaves_the_run_without_checkpoints(work, uninterrupted):
+    (work / "a-file").write_text("")
+    job = write_job(kind=KIND, params=SMALL, mode="run", specimen_path=work / "specimen.yade.gz",
+                    output_dir=work / "unwritable", checkpoint_dir=work / "a-file" / "ck", checkpoint_interval_s=0.05)
+    result = run(job)
+    assert any("cannot be made" in w and "keeps no checkpoints" in w for w in result["warnings"]), result["warnings"]
+    assert result["checkpoints"]["written"] == 0
+    now = arrays(job)
+    for name, values in uninterrupted[1].items():
+        assert np.array_equal(now[name], values), name

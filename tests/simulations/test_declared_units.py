@@ -30,7 +30,8 @@ def _reported(kind) -> tuple[set[str], set[str]]:
                         if not (isinstance(v, ast.Call) and ast.unparse(v.func) == "bool")} - TEXT_ATTRS
         elif target in ("S.rec", "OUTPUT_NAMES"):
             names = value.generators[0].iter if isinstance(value, ast.DictComp) else value
-            arrays |= {e.value for e in names.elts}
+            if isinstance(names, (ast.List, ast.Tuple)):  # not a resume's S.rec = <records read back>
+                arrays |= {e.value for e in names.elts}
     return arrays, scalars
 
 

@@ -29,10 +29,20 @@ PROGRESS_PREFIX = "GRAINLAB_PROGRESS "
 JOB_FILE = "job.json"
 RESULT_ARRAYS, RESULT_META = "result.npz", "result.json"  # a run's arrays and its scalars, warnings, version
 SPECIMEN_META = "specimen.json"  # what a preparation says of the specimen or layer it wrote
+# a file the service writes into a running child's output folder: save a checkpoint at the next
+# point that can have one and exit with EXIT_STOPPED (simulations/scripts/yade_checkpoint.py)
+STOP_REQUEST = "stop-requested"
+EXIT_STOPPED = 75
 
 
 # wall time between two checkpoints of a running case (simulations/TRIAXIAL.md, "Checkpoints")
 CHECKPOINT_INTERVAL_S = 300.0
+
+
+def request_stop(output_dir: Path) -> None:
+    """Ask the child running in ``output_dir`` to checkpoint and exit (EXIT_STOPPED); a child that
+    keeps no checkpoints goes on until it is killed."""
+    (output_dir / STOP_REQUEST).touch()
 
 
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
@@ -45,7 +55,7 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     the child needs: the key of the specimen the case starts from and the parameters it
     depends on. The scripts read nothing else that can change a figure and hold no defaults.
 
-    checkpoint_dir (default ``output_dir/checkpoint``; "" for none) and checkpoint_interval_s
+    checkpoint_dir (None: no checkpoints) and checkpoint_interval_s
     are where and how often (wall time) a run saves its state to resume from; the kind's
     physics_version goes along so a checkpoint of another physics is never resumed. Both are
     execution settings, not parameters: writing a checkpoint does not move a figure
@@ -58,7 +68,7 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
            "specimen_path": str(specimen_path), "output_dir": str(output_dir),
            "specimen_key": kind.specimen_key(model), "specimen_fields": list(kind.specimen_fields),
            "threads": int(threads),  # command()'s -j: the child checks the two agree
-           "checkpoint_dir": "" if checkpoint_dir == "" else str(checkpoint_dir or output_dir / "checkpoint"),
+           "checkpoint_dir": "" if checkpoint_dir is None else str(checkpoint_dir),
            "checkpoint_interval_s": float(checkpoint_interval_s), "physics_version": kind.physics_version}
     if not job["checkpoint_interval_s"] > 0:
         raise ValueError(f"checkpoint_interval_s must be > 0, not {checkpoint_interval_s!r}")

@@ -6,7 +6,9 @@ written last and atomically: what the checkpoint belongs to (kind, specimen key,
 parameter, physics and YADE versions) and the sha256 of each file. A folder without a
 manifest, or whose files do not match it, is a checkpoint cut short or damaged: it is
 skipped with a warning, as is one of another job. The two newest are kept, so a damaged
-newest falls back to the one before. simulations/TRIAXIAL.md, "Checkpoints", says what a
+newest falls back to the one before. A STOP_REQUEST file in the job's output folder (the
+service's stop) makes a checkpoint due at once; once it is written the child exits with
+EXIT_STOPPED. simulations/TRIAXIAL.md, "Checkpoints", says what a
 resumed run gives. Imported inside a ``yade`` process: only the standard library, numpy, yade.
 """
 
@@ -14,6 +16,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import time
 
 import numpy as np
@@ -52,6 +55,8 @@ class Checkpoints:
         self.dir = job.checkpoint_dir
         self.interval = job.checkpoint_interval_s
         self.identity = identity(job, kind)
+        out = getattr(job, "out", None)
+        self.stop_file = os.path.join(out, yj.STOP_REQUEST) if out else None
         self.last = time.time()
         self.written = 0
         self.save_wall_s = []
@@ -62,8 +67,11 @@ class Checkpoints:
                 yj.warn("checkpoint_dir %s cannot be made (%s): this run keeps no checkpoints" % (self.dir, exc))
                 self.dir = ""
 
+    def stop_requested(self):
+        return bool(self.stop_file) and os.path.exists(self.stop_file)
+
     def due(self):
-        return bool(self.dir) and time.time() - self.last >= self.interval
+        return bool(self.dir) and (time.time() - self.last >= self.interval or self.stop_requested())
 
     def save(self, state, arrays):
         """The scene and the case's state into a new folder named by the iteration, the
@@ -91,6 +99,10 @@ class Checkpoints:
         self.written += 1
         self.last = time.time()
         self.save_wall_s.append(self.last - t0)
+        if self.stop_requested():
+            print("checkpoint %s written at iteration %d: stopping as the service asked" % (folder, O.iter))
+            sys.stdout.flush()
+            sys.exit(yj.EXIT_STOPPED)
 
     def _remove(self, name):
         """A checkpoint folder removed, its manifest first: cut short, it is never taken as whole."""

@@ -6,7 +6,9 @@ and storage/results.py (it reads result.npz and result.json). Imported inside a 
 process, like yade_common: only the standard library, numpy and yade.
 
 A script exits 0 when done, EXIT_BAD_INPUT (2) on a job file it cannot run, EXIT_DIVERGED
-(3) when the simulation blew up, 1 on any other exception (run_main).
+(3) when the simulation blew up, EXIT_STOPPED (75) when it saved a checkpoint and stopped
+because the service asked (a STOP_REQUEST file in its output folder), 1 on any other
+exception (run_main).
 """
 
 import hashlib
@@ -21,6 +23,8 @@ from yade import *  # noqa: F401,F403  (O, Sphere)
 
 EXIT_DIVERGED = 3
 EXIT_BAD_INPUT = 2
+EXIT_STOPPED = 75             # simulations.runner.EXIT_STOPPED
+STOP_REQUEST = "stop-requested"   # simulations.runner.STOP_REQUEST
 
 
 # ----------------------------------------------------------------- job i/o

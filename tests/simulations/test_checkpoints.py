@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from simulations import get_kind
-from simulations.runner import child_env, command, write_job
+from simulations.runner import EXIT_STOPPED, child_env, command, request_stop, write_job
 from tests.goldens import make
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
@@ -147,6 +147,28 @@ def test_a_run_killed_after_the_start_of_its_shear_resumes_there(work, uninterru
     for name in full_arrays:
         assert np.array_equal(resumed[name], full_arrays[name]), name
     assert result["attrs"]["shear_iterations"] == full["attrs"]["shear_iterations"]
+
+
+def test_a_stop_request_makes_the_child_checkpoint_and_exit_then_a_rerun_resumes(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "stopped", SMALL, interval=3600.0)   # no checkpoint falls due by itself
+    proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    while proc.poll() is None and _newest_fraction(work / "ck") < 0.0:   # the shear has started
+        time.sleep(0.01)
+    time.sleep(0.3)
+    request_stop(job.parent)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == EXIT_STOPPED, err[-2000:]
+    assert "stopping as the service asked" in out
+    assert not (job.parent / "result.json").exists()
+    assert _newest_fraction(work / "ck") > 0.0   # a checkpoint past the start of the shear
+    (job.parent / "stop-requested").unlink()
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "shear" and at["fraction"] > 0.0, at
+    assert abs(len(arrays(job)["time"]) - len(full_arrays["time"])) <= 1
 
 
 def _killed_with_checkpoints(work: Path, name: str) -> Path:

@@ -217,8 +217,23 @@ def test_a_job_with_a_checkpoint_interval_not_above_zero_is_refused(tmp_path):
 def test_write_job_states_where_and_how_often_the_child_checkpoints(tmp_path):
     kind = KINDS["triaxial"]
     job = _good_job(kind, tmp_path)
-    assert job["checkpoint_dir"] == str(tmp_path / "out" / "checkpoint")
+    assert job["checkpoint_dir"] == ""   # none unless asked for
     assert job["checkpoint_interval_s"] > 0 and job["physics_version"] == kind.physics_version
+    asked = write_job(kind=kind, params=SMALL["triaxial"], mode="run", specimen_path=tmp_path / "s.yade.gz",
+                      output_dir=tmp_path / "asked", checkpoint_dir=tmp_path / "ck")
+    assert json.loads(asked.read_text())["checkpoint_dir"] == str(tmp_path / "ck")
     with pytest.raises(ValueError, match="checkpoint_interval_s"):
         write_job(kind=kind, params=SMALL["triaxial"], mode="run", specimen_path=tmp_path / "s.yade.gz",
                   output_dir=tmp_path, checkpoint_interval_s=0)
+
+
+def test_the_stop_protocol_is_the_same_on_both_sides():
+    """The stop request's file name and exit code, as runner.py and yade_job.py each state them."""
+    import ast
+
+    from simulations import runner
+    from simulations.base import SCRIPTS
+    tree = ast.parse((SCRIPTS / "yade_job.py").read_text())
+    child = {t.id: node.value.value for node in tree.body if isinstance(node, ast.Assign)
+             for t in node.targets if isinstance(t, ast.Name) and isinstance(node.value, ast.Constant)}
+    assert (child["STOP_REQUEST"], child["EXIT_STOPPED"]) == (runner.STOP_REQUEST, runner.EXIT_STOPPED)

@@ -36,9 +36,16 @@ class AttemptPublic(BaseModel):
     ended_at: datetime | None
     outcome: str = Field(..., description=(
         "running, done, failed, cancelled, lost (its worker stopped beating: the case was requeued, and "
-        "counts toward max_infra_retries) or interrupted (its worker was stopped, by `make down` or "
-        "SIGTERM: the case was requeued at once, not a failure)"))
+        "counts toward max_infra_retries), interrupted (its worker was stopped, by `make down` or "
+        "SIGTERM: the case was requeued at once, not a failure) or timed_out (stopped at case_time_limit_s: "
+        "requeued to go on from its checkpoint)"))
     reason: str | None
+    resumed_from: dict[str, Any] | None = Field(None, description=(
+        "Where this attempt resumed from a checkpoint of an earlier one: at (the point: shear_start, shear, "
+        "...), iteration, simulated time, fraction of the case; null when it started from the beginning."))
+    checkpoint: dict[str, Any] | None = Field(None, description=(
+        "The newest checkpoint this attempt wrote (iteration, simulated time, fraction of the case): where "
+        "a next attempt resumes; null when it wrote none."))
 
 
 class CasePublic(BaseModel):

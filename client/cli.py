@@ -232,7 +232,11 @@ def cmd_status(args: argparse.Namespace) -> int:
 def _attempts(case: dict) -> str:
     """A case's attempts, with those that ended through no fault of the case: "2 (1 interrupted)"."""
     attempts = case.get("attempts") or []
-    requeued = collections.Counter(a["outcome"] for a in attempts if a["outcome"] in ("interrupted", "lost"))
+    requeued = collections.Counter(a["outcome"] for a in attempts
+                                   if a["outcome"] in ("interrupted", "lost", "timed_out"))
+    resumed = sum(1 for a in attempts if a.get("resumed_from"))
+    if resumed:
+        requeued["resumed"] = resumed
     notes = ", ".join(f"{n} {outcome}" for outcome, n in sorted(requeued.items()))
     return f"{len(attempts)} ({notes})" if notes else str(len(attempts) or "")
 

@@ -38,7 +38,15 @@ class Settings(BaseSettings):
         "The YADE children's malloc: 'jemalloc' preloads Debian's libjemalloc2 (when installed), faster "
         "than glibc's malloc with the same figures (bench/README.md, \"The children's allocator\"); "
         "'system' keeps glibc's."))
-    case_time_limit_s: float = Field(6 * 3600, gt=0, description="A case's child is killed after this long.")
+    case_time_limit_s: float = Field(6 * 3600, gt=0, description=(
+        "A case's attempt is stopped after this long: at a checkpoint it resumes from in a new attempt when "
+        "it has one, else killed."))
+    checkpoint_interval_s: float = Field(300.0, gt=0, description=(
+        "Wall time between two checkpoints of a running case, the state a next attempt resumes from "
+        "after a stop, a crash or a time limit (simulations/TRIAXIAL.md, \"Checkpoints\")."))
+    max_stalled_attempts: int = Field(2, ge=1, description=(
+        "A case whose attempts hit case_time_limit_s this many times without a checkpoint beyond the one "
+        "they started from fails."))
     max_cases_per_study: int = Field(1000, ge=1)
     max_body_bytes: int = Field(1_000_000, ge=1024)
     rate_limit_per_min: float = Field(120.0, ge=0, description="Study submissions (and previews) a minute per caller "

@@ -46,10 +46,17 @@ def claim_case(*, session: Session, case_id: int, worker: str) -> Attempt | None
 
 
 def record_progress(*, session: Session, case_id: int, attempt_id: int, progress: float,
-                    status: dict[str, Any]) -> str:
-    """Store progress and a heartbeat; returns the case's state (so a runner sees a cancel)."""
+                    status: dict[str, Any], resumed_from: dict[str, Any] | None = None,
+                    checkpoint: dict[str, Any] | None = None) -> str:
+    """Store progress and a heartbeat, and where the attempt resumed from and its newest checkpoint
+    when given; returns the case's state (so a runner sees a cancel)."""
     now = utcnow()
-    session.execute(update(Attempt).where(Attempt.id == attempt_id).values(heartbeat_at=now))
+    attempt: dict[str, Any] = {"heartbeat_at": now}
+    if resumed_from is not None:
+        attempt["resumed_from"] = resumed_from
+    if checkpoint is not None:
+        attempt["checkpoint"] = checkpoint
+    session.execute(update(Attempt).where(Attempt.id == attempt_id).values(**attempt))
     session.execute(update(Case).where(Case.id == case_id, Case.state == "running")
                     .values(progress=max(0.0, min(1.0, progress)), status=status, updated_at=now))
     return session.scalar(select(Case.state).where(Case.id == case_id)) or "cancelled"
@@ -76,14 +83,30 @@ def finish_case(*, session: Session, case_id: int, attempt_id: int, outcome: str
 
 def requeue_case(*, session: Session, case_id: int, attempt_id: int, outcome: str, reason: str) -> None:
     """Close an attempt that did not finish through no fault of the physics (``lost``: its worker
-    stopped beating; ``interrupted``: its worker was stopping); the case waits again, with the reason."""
+    stopped beating; ``interrupted``: its worker was stopping; ``timed_out``: stopped at the time limit
+    after a checkpoint); the case waits again, with the reason, at the progress of the newest checkpoint
+    of its attempts (where the next one resumes), else at 0."""
     now = utcnow()
     session.execute(update(Attempt).where(Attempt.id == attempt_id)
                     .values(outcome=outcome, reason=reason, ended_at=now))
     status = session.scalar(select(Case.status).where(Case.id == case_id)) or {}
     session.execute(update(Case).where(Case.id == case_id, Case.state == "running")
-                    .values(state="queued", progress=0.0, reason=f"requeued: {reason}", updated_at=now,
+                    .values(state="queued", progress=resume_point(session=session, case_id=case_id),
+                            reason=f"requeued: {reason}", updated_at=now,
                             status={k: v for k, v in status.items() if k != "eta_s"}))
+
+
+def resume_point(*, session: Session, case_id: int) -> float:
+    """The fraction of the case at the newest checkpoint its attempts wrote (0 without one)."""
+    marks = session.scalars(select(Attempt.checkpoint).where(Attempt.case_id == case_id,
+                                                              Attempt.checkpoint.is_not(None)))
+    return max((float(m.get("fraction") or 0.0) for m in marks if m), default=0.0)
+
+
+def stalled_attempts(*, session: Session, case_id: int) -> int:
+    """Attempts stopped at the time limit that wrote no checkpoint (max_stalled_attempts)."""
+    return session.scalar(select(func.count()).where(Attempt.case_id == case_id, Attempt.outcome == "timed_out",
+                                                     Attempt.checkpoint.is_(None))) or 0
 
 
 def infra_failures(*, session: Session, case_id: int) -> int:
@@ -136,3 +159,10 @@ def queued_cases(*, session: Session, case_ids: set[int] | None = None) -> list[
     if case_ids is not None:
         query = query.where(Case.id.in_(case_ids))
     return [tuple(row) for row in session.execute(query.order_by(Case.id))]
+
+
+def unfinished(*, session: Session, case_ids: set[int]) -> set[int]:
+    """Those of ``case_ids`` that exist and have not finished (queued, preparing or running)."""
+    if not case_ids:
+        return set()
+    return set(session.scalars(select(Case.id).where(Case.id.in_(case_ids), Case.state.not_in(FINISHED))))

@@ -48,6 +48,15 @@ def study_dataset_path(study_id: int, key: str) -> str:
     return f"datasets/study-{int(study_id):08d}/dataset-{key}.nc"
 
 
+CHECKPOINTS = "checkpoints"
+
+
+def case_checkpoints(case_id: int) -> Path:
+    """Where a case's runs keep the checkpoints its next attempt resumes from (made by the child).
+    Outside ``work/``: an attempt's scratch folder goes with it, its checkpoints stay until the case ends."""
+    return data_dir() / CHECKPOINTS / f"case-{int(case_id):08d}"
+
+
 def work_dir(name: str) -> Path:
     """A scratch folder for a child process (inputs, raw outputs, log)."""
     path = data_dir() / "work" / name

@@ -118,8 +118,13 @@ class Attempt(Base):
     heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None] = mapped_column(default=None)
     # running|done|failed|cancelled|lost (its worker stopped beating)|interrupted (its worker stopped)
+    # |timed_out (stopped at case_time_limit_s)
     outcome: Mapped[str] = mapped_column(String(16), default="running")
     reason: Mapped[str | None] = mapped_column(Text, default=None)
     log_path: Mapped[str | None] = mapped_column(Text, default=None)
+    # where the run resumed from (the child's resumed_from: at, iteration, time, fraction), None from 0
+    resumed_from: Mapped[dict[str, Any] | None] = mapped_column(JSON(none_as_null=True), default=None)
+    # the newest checkpoint it wrote (iteration, time, fraction): where a next attempt resumes
+    checkpoint: Mapped[dict[str, Any] | None] = mapped_column(JSON(none_as_null=True), default=None)
 
     case: Mapped[Case] = relationship(back_populates="attempts")

@@ -1,5 +1,5 @@
 """Run one YADE child process: stream its log, report progress, stop it on cancel, time limit or a
-worker's stop."""
+worker's stop (the last two at a checkpoint, when the child keeps them)."""
 
 from __future__ import annotations
 
@@ -11,13 +11,16 @@ import subprocess
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from simulations.runner import parse_progress
+from simulations.runner import EXIT_STOPPED, parse_progress
 
 TAIL_LINES = 40
+# how long a child asked to stop (a worker's stop, a time limit) has to write its checkpoint and exit:
+# within `make down`'s and compose's 25 s, with time left for the attempt's bookkeeping
+STOP_GRACE_S = 15.0
 
 
 @dataclass
@@ -27,31 +30,36 @@ class ChildOutcome:
     cancelled: bool = False
     timed_out: bool = False
     interrupted: bool = False  # stopped because the worker is stopping (workers/stopping.py)
+    checkpointed: bool = False  # asked to stop, the child wrote a checkpoint and exited (EXIT_STOPPED)
     wall_s: float = 0.0
+    progress: dict[str, Any] = field(default_factory=dict)  # the child's last progress record
 
     @property
     def ok(self) -> bool:
         return self.returncode == 0 and not self.cancelled and not self.timed_out and not self.interrupted
 
     def reason(self) -> str:
+        how = "at a checkpoint" if self.checkpointed else "without a checkpoint"
         if self.interrupted:
-            return f"interrupted by the worker's stop after {self.wall_s:.0f} s"
+            return f"interrupted by the worker's stop after {self.wall_s:.0f} s, {how}"
         if self.cancelled:
             return "cancelled by request"
         if self.timed_out:
-            return f"killed at the time limit after {self.wall_s:.0f} s"
+            return f"stopped at the time limit after {self.wall_s:.0f} s, {how}"
         last = [line for line in self.tail.splitlines() if line.strip()][-12:]
         return f"YADE exited with code {self.returncode}: " + "\n".join(last)
 
 
 def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limit_s: float,
               on_tick: Callable[[dict[str, Any] | None], bool], tick_s: float = 1.0,
-              interrupted: Callable[[], bool] = lambda: False) -> ChildOutcome:
+              interrupted: Callable[[], bool] = lambda: False,
+              request_stop: Callable[[], None] | None = None) -> ChildOutcome:
     """Run ``argv`` in its own process group.
 
     ``on_tick(latest_progress)`` is called about every ``tick_s``; it returns
-    False to stop the child (a cancel). The child is killed at ``time_limit_s``.
-    ``interrupted()`` true (the worker is stopping) ends it through ``stop_interrupted``.
+    False to stop the child (a cancel: killed). ``interrupted()`` true (the worker is
+    stopping) or ``time_limit_s`` reached ends it through ``stop_at_checkpoint``.
+    ``request_stop()`` asks the child to checkpoint and exit (runner.request_stop).
     """
     tail: collections.deque[str] = collections.deque(maxlen=TAIL_LINES)
     latest: dict[str, Any] = {}
@@ -86,7 +94,7 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
                     pass
                 if interrupted():
                     outcome.interrupted = True
-                    stop_interrupted(proc)
+                    outcome.checkpointed = stop_at_checkpoint(proc, request_stop)
                     break
                 with lock:
                     snapshot = dict(latest) if latest else None
@@ -95,25 +103,35 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
                     break
                 if time.monotonic() - start > time_limit_s:
                     outcome.timed_out = True
+                    outcome.checkpointed = stop_at_checkpoint(proc, request_stop)
                     break
         finally:
             if proc.poll() is None:
                 _kill_group(proc)
             reader.join(timeout=5)
     outcome.returncode = proc.returncode
+    if proc.returncode == 0:  # it finished its case while it was being stopped: the result stands
+        outcome.interrupted = outcome.timed_out = False
     outcome.wall_s = time.monotonic() - start
     with lock:
         outcome.tail = "\n".join(tail)
+        outcome.progress = dict(latest)
     return outcome
 
 
-def stop_interrupted(proc: subprocess.Popen) -> None:
-    """How a worker's stop ends a running child, within the stop's grace (`make down` allows 30 s).
-
-    The hook for checkpoints (issue 29): a child that can save its state is to be asked here to
-    write its checkpoint and exit. Until then it is stopped as a cancel stops it.
-    """
-    _kill_group(proc)
+def stop_at_checkpoint(proc: subprocess.Popen, request_stop: Callable[[], None] | None,
+                       grace_s: float = STOP_GRACE_S) -> bool:
+    """Ask the child to write a checkpoint and exit, wait ``grace_s`` for it, then kill what is left.
+    Whether it exited at a checkpoint (EXIT_STOPPED). Without ``request_stop`` it is killed at once."""
+    if request_stop is not None:
+        try:
+            request_stop()
+            proc.wait(timeout=grace_s)
+        except (OSError, subprocess.TimeoutExpired):
+            pass
+    if proc.poll() is None:
+        _kill_group(proc)
+    return proc.returncode == EXIT_STOPPED
 
 
 def _kill_group(proc: subprocess.Popen, grace_s: float = 2.0) -> None:

@@ -22,7 +22,7 @@ from core.config import get_settings
 from core.fleet import worker_name
 from simulations import get_kind
 from simulations.runner import (child_env, command, launcher_yade_version, read_result, read_specimen_info,
-                                write_job)
+                                request_stop, write_job)
 from storage import cases as case_store
 from storage import files, results
 from storage import specimens as specimen_store
@@ -50,18 +50,18 @@ def child_threads(settings, mode: str) -> int:
 
 
 def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, out_dir: Path,
-            on_tick) -> ChildOutcome:
+            on_tick, checkpoints: Path | None = None) -> ChildOutcome:
+    """Run the child; ``checkpoints``: the folder its run saves checkpoints into and resumes from."""
     settings = get_settings()
     kind = get_kind(kind_name)
     threads = child_threads(settings, mode)
-    # no checkpoints yet: an attempt's scratch folder goes with it, so a next attempt could not resume
-    # from them (issue 29: a checkpoint folder shared by a case's attempts)
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir, threads=threads,
-                    checkpoint_dir="")
+                    checkpoint_dir=checkpoints, checkpoint_interval_s=settings.checkpoint_interval_s)
     argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
     return run_child([*isolation_prefix(), *argv], env=child_env(threads, settings.yade_allocator),
                      log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick,
-                     interrupted=stopping.requested)
+                     interrupted=stopping.requested,
+                     request_stop=(lambda: request_stop(out_dir)) if checkpoints else None)
 
 
 @functools.lru_cache(maxsize=1)
@@ -93,15 +93,19 @@ def _status(progress: dict[str, Any] | None, started: float) -> tuple[float, dic
         return 0.0, {}
     fraction = float(progress.get("fraction", 0.0))
     elapsed = time.monotonic() - started
-    status = {k: progress[k] for k in ("iteration", "time", "phase") if k in progress}
-    if fraction > 0.01:
-        status["eta_s"] = round(elapsed * (1 - fraction) / fraction, 1)
+    status = {k: progress[k] for k in ("iteration", "time", "phase", "resumed_from", "checkpoint") if k in progress}
+    # a resumed attempt's pace counts from where it resumed
+    done = fraction - float((progress.get("resumed_from") or {}).get("fraction") or 0.0)
+    if done > 0.01:
+        status["eta_s"] = round(elapsed * (1 - fraction) / done, 1)
     status["elapsed_s"] = round(elapsed, 1)
     return fraction, status
 
 
 def run_case(case_id: int) -> None:
-    """Run one queued case in a YADE child and store its result."""
+    """Run one queued case in a YADE child and store its result. Its runs share a checkpoint folder
+    (files.case_checkpoints): an attempt resumes where the last one saved, and the folder goes when the
+    case ends."""
     with session_scope() as session:
         try:
             case = case_store.get_case(session=session, case_id=case_id)
@@ -129,23 +133,40 @@ def run_case(case_id: int) -> None:
     except OSError as exc:  # the scratch area refused a write: fail with the reason, do not look "lost"
         _finish(case_id, attempt_id, "failed", reason=f"could not create the work directory: {exc}")
         return
+    noted: dict[str, Any] = {}  # resumed_from and checkpoint as last stored on the attempt
+
+    def marks(progress: dict[str, Any] | None) -> dict[str, Any]:
+        """The child's resumed_from and newest checkpoint, when they changed since last stored."""
+        fresh = {k: progress[k] for k in ("resumed_from", "checkpoint")
+                 if progress and progress.get(k) and progress[k] != noted.get(k)}
+        noted.update(fresh)
+        return fresh
 
     def on_tick(progress: dict[str, Any] | None) -> bool:
         fraction, status = _status(progress, started)
         with session_scope() as session:
             state = case_store.record_progress(session=session, case_id=case_id, attempt_id=attempt_id,
-                                               progress=fraction, status=status)
+                                               progress=fraction, status=status, **marks(progress))
         return state == "running"
 
     try:
-        outcome = _launch(kind_name, params, "run", files.resolve(specimen_rel), out_dir, on_tick)
+        outcome = _launch(kind_name, params, "run", files.resolve(specimen_rel), out_dir, on_tick,
+                          checkpoints=files.case_checkpoints(case_id))
     except OSError as exc:
         _finish(case_id, attempt_id, "failed", reason=f"could not start YADE: {exc}")
         return
     _keep_log(out_dir, f"results/case-{case_id:08d}/attempt-{number:03d}.log")
+    last = marks(outcome.progress)  # the checkpoint written as the child stopped comes after the last tick
+    if last:
+        with session_scope() as session:
+            case_store.record_progress(session=session, case_id=case_id, attempt_id=attempt_id,
+                                       progress=float(outcome.progress.get("fraction", 0.0)),
+                                       status=_status(outcome.progress, started)[1], **last)
     if outcome.interrupted:
-        _requeue_interrupted(case_id, attempt_id, outcome.reason(), out_dir)
-    if outcome.cancelled:
+        _requeue(case_id, attempt_id, "interrupted", outcome.reason(), out_dir)
+    if outcome.timed_out:
+        _after_time_limit(case_id, attempt_id, outcome.reason(), bool(noted.get("checkpoint")), out_dir)
+    elif outcome.cancelled:
         _finish(case_id, attempt_id, "cancelled", reason="cancelled by request")
     elif not outcome.ok:
         _finish(case_id, attempt_id, "failed", reason=outcome.reason())
@@ -154,17 +175,33 @@ def run_case(case_id: int) -> None:
     shutil.rmtree(out_dir, ignore_errors=True)
 
 
-def _requeue_interrupted(case_id: int, attempt_id: int, reason: str, out_dir: Path) -> None:
-    """A worker's stop: the attempt ends ``interrupted`` (not a failure, not ``lost``) and the case is
-    queued again at once; its message goes back to the queue (workers/stopping.py). The hook for
-    checkpoints: one the child writes when asked (child.stop_interrupted) is to be kept here, before
-    the scratch directory goes, for the next attempt to resume from."""
+def _requeue(case_id: int, attempt_id: int, outcome: str, reason: str, out_dir: Path) -> None:
+    """An attempt ended through no fault of the case (``interrupted``: the worker's stop; ``timed_out``:
+    the time limit, after a checkpoint): it is closed so, not as a failure, and the case is queued
+    again at once, to resume from its checkpoints. After a stop its Celery message goes back to the
+    queue (workers/stopping.py); after a time limit it is sent anew."""
     with session_scope() as session:
         case_store.requeue_case(session=session, case_id=case_id, attempt_id=attempt_id,
-                                outcome="interrupted", reason=reason)
-    log.info("case %s interrupted and requeued: %s", case_id, reason)
+                                outcome=outcome, reason=reason)
+    log.info("case %s %s and requeued: %s", case_id, outcome, reason)
     shutil.rmtree(out_dir, ignore_errors=True)
-    raise stopping.Interrupted(reason)
+    if outcome == "interrupted":
+        raise stopping.Interrupted(reason)
+    dispatch.dispatch_queued({case_id})
+
+
+def _after_time_limit(case_id: int, attempt_id: int, reason: str, wrote_checkpoint: bool, out_dir: Path) -> None:
+    """A case stopped at case_time_limit_s goes on in a new attempt from its checkpoints; one whose
+    attempts keep hitting the limit without writing one fails at the max_stalled_attempts-th."""
+    settings = get_settings()
+    with session_scope() as session:
+        stalled = case_store.stalled_attempts(session=session, case_id=case_id) + (not wrote_checkpoint)
+    if stalled >= settings.max_stalled_attempts:
+        _finish(case_id, attempt_id, "failed",
+                reason=f"{reason}; {stalled} attempt(s) hit case_time_limit_s ({settings.case_time_limit_s:g} s) "
+                       "without writing a checkpoint to go on from")
+        return
+    _requeue(case_id, attempt_id, "timed_out", reason, out_dir)
 
 
 def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, params: dict[str, Any],
@@ -225,6 +262,7 @@ def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
         kwargs["reason"] = redact.log_text(kwargs["reason"], settings=get_settings())
     with session_scope() as session:
         case_store.finish_case(session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, **kwargs)
+    shutil.rmtree(files.case_checkpoints(case_id), ignore_errors=True)  # the case is over: nothing resumes
     log.info("case %s %s %s", case_id, outcome, kwargs.get("reason") or "")
 
 

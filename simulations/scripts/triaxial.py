@@ -487,6 +487,8 @@ def main():
                         "fraction": state["fraction"], "scene": "specimen"}
     elif found:
         spec, resumed_from = resume(*found)
+    if resumed_from:
+        job.progress.note(resumed_from=resumed_from)
     else:
         spec = yj.starting_specimen(job, S, prepare, load_specimen)
         if spec is None:

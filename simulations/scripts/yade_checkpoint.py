@@ -99,6 +99,10 @@ class Checkpoints:
         self.written += 1
         self.last = time.time()
         self.save_wall_s.append(self.last - t0)
+        if yj.Job.current is not None:   # the service learns where a next attempt can resume
+            progress = yj.Job.current.progress
+            progress.note(checkpoint={"iteration": int(O.iter), "time": float(O.time),
+                                      "fraction": round(progress.last, 4)})
         if self.stop_requested():
             print("checkpoint %s written at iteration %d: stopping as the service asked" % (folder, O.iter))
             sys.stdout.flush()

@@ -111,16 +111,26 @@ def script_sha256(path):
 # --------------------------------------------------------------- progress
 
 class Progress:
-    """Prints ``GRAINLAB_PROGRESS {json}`` lines; fraction never decreases."""
+    """Prints ``GRAINLAB_PROGRESS {json}`` lines; fraction never decreases. Fields given to
+    note() (where the run resumed from, its newest checkpoint) go into every line after."""
 
     def __init__(self):
         self.last = 0.0
+        self.phase = None
+        self.noted = {}
+
+    def note(self, **fields):
+        """Fields every later line carries; a line with them goes out at once."""
+        self.noted.update(fields)
+        if self.phase is not None:
+            self.emit(self.last, self.phase)
 
     def emit(self, fraction, phase, **extra):
         fraction = float(min(1.0, max(self.last, fraction)))
-        self.last = fraction
+        self.last, self.phase = fraction, phase
         rec = {"fraction": round(fraction, 4), "iteration": int(O.iter),
                "time": float(O.time), "phase": phase}
+        rec.update(self.noted)
         rec.update(extra)
         sys.stdout.write("GRAINLAB_PROGRESS " + json.dumps(rec) + "\n")
         sys.stdout.flush()

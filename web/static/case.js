@@ -4,7 +4,10 @@ const caseId = document.getElementById("case").dataset.caseId;
 const FINISHED = ["done", "failed", "cancelled"];
 // attempts that ended through no fault of the case: it was queued again, and runs on the next worker
 const REQUEUED = { interrupted: "requeued: its worker was stopped (make down, SIGTERM); not a failure",
-  lost: "requeued: its worker stopped beating; counts toward the retries after lost workers" };
+  lost: "requeued: its worker stopped beating; counts toward the retries after lost workers",
+  timed_out: "requeued: stopped at the time limit; the next attempt goes on from its checkpoint" };
+// a checkpoint's place in the case: "62 % (t = 0.41 s, step 5200)"
+function mark(m) { return m ? `${Math.round(100 * (m.fraction || 0))} % (t = ${grainlab.fmt(m.time)} s, step ${m.iteration})` : ""; }
 const SCALE = { Pa: [1e-3, "kPa"], N: [1e-3, "kN"], J: [1e-3, "kJ"] };
 let kinds = null, plotted = false, timer = null;
 
@@ -60,6 +63,7 @@ async function load() {
   document.getElementById("case-progress").value = c.progress;
   const st = c.status || {};
   document.getElementById("case-status").textContent = [`${Math.round(100 * c.progress)} %`, st.phase, c.state === "running" && st.eta_s ? `about ${Math.round(st.eta_s)} s left` : "",
+    c.state === "running" && st.resumed_from ? `resumed at ${Math.round(100 * (st.resumed_from.fraction || 0))} %` : "",
     c.cache_hit ? `result reused from case ${c.source_case_id}` : ""].filter(Boolean).join(" · ");
   const reason = document.getElementById("case-reason");
   reason.hidden = !c.reason; reason.textContent = c.reason ? `Reason: ${c.reason}` : "";
@@ -73,9 +77,10 @@ async function load() {
     return [labelled(k, s), grainlab.fmt(typeof v === "number" ? v * s.f : v)];
   }));
   document.querySelector("#case-attempts tbody").replaceChildren(...(c.attempts.length ? c.attempts.map((a) => grainlab.el("tr", {},
-    ...[a.number, a.worker || "", new Date(a.started_at).toLocaleString(), a.ended_at ? new Date(a.ended_at).toLocaleString() : "", a.outcome, a.reason || ""]
+    ...[a.number, a.worker || "", new Date(a.started_at).toLocaleString(), a.ended_at ? new Date(a.ended_at).toLocaleString() : "", a.outcome,
+      a.resumed_from ? mark(a.resumed_from) : "the start", mark(a.checkpoint), a.reason || ""]
       .map((v, i) => grainlab.el("td", i === 4 ? { title: REQUEUED[a.outcome], class: REQUEUED[a.outcome] && "muted" } : {},
-        i === 4 && REQUEUED[a.outcome] ? `${v} (requeued)` : v)))) : [grainlab.el("tr", {}, grainlab.el("td", { colspan: "6", class: "muted" }, c.cache_hit ? "none: the result was reused" : "none yet"))]));
+        i === 4 && REQUEUED[a.outcome] ? `${v} (requeued)` : v)))) : [grainlab.el("tr", {}, grainlab.el("td", { colspan: "8", class: "muted" }, c.cache_hit ? "none: the result was reused" : "none yet"))]));
   const log = await grainlab.readerText(`/api/cases/${caseId}/log?lines=120`);
   const pre = document.getElementById("case-log");
   document.getElementById("log-needs-token").hidden = log.status !== 401;

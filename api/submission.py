@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session
 from core.fleet import fleet_yade_version
 from simulations.study import SAFE_LOADER, StudySpec, expand, load_yaml
 from storage.models import Study
+from storage.provenance import UNKNOWN
 from storage.studies import create_study
 
 
@@ -91,17 +92,14 @@ def validate_spec(data: dict[str, Any], *, max_cases: int) -> tuple[StudySpec, l
     return spec, expand(spec, max_cases=max_cases)
 
 
-UNKNOWN_YADE = "unknown"
-
-
 def expected_yade_version() -> str:
     """The YADE version a submitted case is hashed with: the fleet's (core.fleet.fleet_yade_version), or
     ``unknown`` before any worker has reported one or while Redis does not answer (the worker that runs
     the case files it under its own version then)."""
     try:
-        return fleet_yade_version() or UNKNOWN_YADE
+        return fleet_yade_version() or UNKNOWN
     except redis.RedisError:
-        return UNKNOWN_YADE
+        return UNKNOWN
 
 
 def store_study(*, session: Session, spec: StudySpec, cases: list, yade_version: str | None = None) -> Study:

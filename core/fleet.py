@@ -87,12 +87,10 @@ def fleet_yade_version(client: redis.Redis | None = None, queue: str | None = No
     Without ``client`` or ``queue`` it asks the configured Redis about the configured queue. A Redis
     that does not answer raises redis.RedisError.
     """
+    queue = queue or get_settings().queue
     if client is None:
-        settings = get_settings()
-        with redis.Redis.from_url(settings.redis_url, socket_timeout=5, socket_connect_timeout=5) as own:
-            return fleet_yade_version(own, queue or settings.queue)
-    if queue is None:
-        queue = get_settings().queue
+        with redis.Redis.from_url(get_settings().redis_url, socket_timeout=5, socket_connect_timeout=5) as own:
+            return fleet_yade_version(own, queue)
     counts = collections.Counter(b.yade_version for b in live_workers(client, queue) if b.yade_version)
     if counts:
         return max(counts.items(), key=lambda item: (item[1], item[0]))[0]

@@ -27,6 +27,7 @@ from storage import cases as case_store
 from storage import files, results
 from storage import specimens as specimen_store
 from storage.db import session_scope
+from storage.provenance import UNKNOWN
 from storage.studies import NotFound
 
 from . import dispatch, stopping
@@ -40,6 +41,13 @@ def worker_yade_version() -> str | None:
     launcher once per process); None when the launcher does not say."""
     settings = get_settings()
     return launcher_yade_version(settings.yade_command, settings.yade_version)
+
+
+def _ran_with(record: dict[str, Any]) -> str:
+    """The YADE version a child ran with: GRAINLAB_YADE_VERSION when set (as the worker reports it to
+    the fleet), else the child's own word in its record (its yade.config.version, the string the
+    launcher's --version prints)."""
+    return get_settings().yade_version or record.get("yade_version") or UNKNOWN
 
 
 def child_threads(settings, mode: str) -> int:
@@ -210,9 +218,7 @@ def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, pa
         arrays, meta = read_result(out_dir)
         attrs = dict(meta.get("attrs", {}))
         attrs["warnings"] = list(meta.get("warnings", []))
-        # the version that ran: the one this worker reports (its launcher's, so its child's, unless
-        # GRAINLAB_YADE_VERSION overrides it), else the child's own word
-        ran_with = worker_yade_version() or meta.get("yade_version") or "unknown"
+        ran_with = _ran_with(meta)
         provenance = {"yade_version": ran_with, "yade_threads": meta.get("threads", 0)}
         if specimen_yade and specimen_yade != ran_with:
             provenance["specimen_yade_version"] = specimen_yade
@@ -335,9 +341,8 @@ def prepare_specimen(specimen_id: str) -> None:
         relative = files.specimen_path(specimen_id)
         try:
             checksum = files.atomic_write(relative, lambda tmp: shutil.copyfile(target, tmp))
-            # the version that made it, as this worker reports it (the mixed-fleet rule reads it)
             info = read_specimen_info(out_dir)
-            info["yade_version"] = worker_yade_version() or info.get("yade_version") or "unknown"
+            info["yade_version"] = _ran_with(info)  # the mixed-fleet rule reads it
         except files.WriteRefused as exc:
             ok, reason = False, f"specimen not stored: {exc}"
     else:

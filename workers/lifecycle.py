@@ -28,10 +28,9 @@ _pool: list[object] = []  # the main process's task pool, once it is ready
 
 @worker_process_init.connect
 def _fresh_process(**_: object) -> None:
-    """A forked pool process opens its own database connections and asks for its YADE version once."""
+    """A forked pool process opens its own database connections."""
     reset_engine()
     stopping.install_in_pool_process()
-    threading.Thread(target=worker_yade_version, name="grainlab-yade-version", daemon=True).start()
 
 
 @worker_ready.connect

@@ -35,8 +35,8 @@ def fresh_stack(tmp_path, redis_url):
     s.stop_all()
 
 
-def submit(stack: Stack, base: dict, name: str = "exec", sweep=None, priority: int = 0) -> dict:
-    body = {"name": name, "kind": "triaxial", "base": base, "priority": priority}
+def submit(stack: Stack, base: dict, name: str = "exec", sweep=None, priority: int = 0, **more) -> dict:
+    body = {"name": name, "kind": "triaxial", "base": base, "priority": priority, **more}
     if sweep:
         body["sweep"] = sweep
     with stack.client() as c:
@@ -99,7 +99,8 @@ def test_a_hung_child_is_killed_at_the_time_limit(tmp_path, redis_url):
     # its version given: asked, it would hang too, and hold the worker's first beacon back
     stack = Stack(data_dir=tmp_path / "stack", extra_env={"GRAINLAB_YADE_COMMAND": str(hang),
                                                           "GRAINLAB_YADE_VERSION": "2023.02a",
-                                                          "GRAINLAB_CASE_TIME_LIMIT_S": "3"}).start()
+                                                          "GRAINLAB_CASE_TIME_LIMIT_S": "3",
+                                                          "GRAINLAB_MAX_STALLED_ATTEMPTS": "1"}).start()
     try:
         study = submit(stack, {"n_particles": 300})
         final = stack.wait_study(study["id"], timeout=60)

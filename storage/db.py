@@ -39,21 +39,26 @@ def _engine() -> Engine:
     settings = get_settings()
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     engine = make_engine(settings.sqlalchemy_url)
-    from .models import Base
+    from .migrate import prepare
 
-    for attempt in range(5):  # another process (API, worker) may be creating the same tables right now
-        try:
-            Base.metadata.create_all(engine)
-            break
-        except (exc.OperationalError, exc.ProgrammingError, exc.IntegrityError):
-            if attempt == 4:
-                raise
-            time.sleep(0.2 * (attempt + 1))
+    try:
+        for attempt in range(5):  # another process (API, worker) may be creating the same tables right now
+            try:
+                prepare(engine)  # an empty database is created at the head revision; another one refused
+                break
+            except (exc.OperationalError, exc.ProgrammingError, exc.IntegrityError):
+                if attempt == 4:
+                    raise
+                time.sleep(0.2 * (attempt + 1))
+    except BaseException:
+        engine.dispose()  # not cached: the next call opens another
+        raise
     return engine
 
 
 def get_engine() -> Engine:
-    """The engine, its tables created once (threads of one process wait for the first)."""
+    """The engine, its tables created once (threads of one process wait for the first); a database at
+    another schema revision raises storage.migrate.SchemaMismatch."""
     with _init_lock:
         return _engine()
 

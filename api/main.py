@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 import re
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 
 from fastapi import Depends, FastAPI, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
@@ -28,7 +30,7 @@ def create_app() -> FastAPI:
     settings = get_settings()
     _redact_access_log()
     app = FastAPI(title="grainlab", version=__version__, dependencies=[Depends(single_query_values)],
-                  docs_url=None, redoc_url=None,  # web.docs serves them
+                  docs_url=None, redoc_url=None, lifespan=_lifespan,  # web.docs serves the docs
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
     app.add_middleware(AuthFailureLimit, per_min=settings.auth_failures_per_min)
@@ -53,6 +55,29 @@ def create_app() -> FastAPI:
 
     document(app, settings)
     return app
+
+
+@asynccontextmanager
+async def _lifespan(_app: FastAPI) -> AsyncIterator[None]:
+    _open_database()
+    yield
+
+
+def _open_database() -> None:
+    """The API refuses to start on a database at another schema revision than the code's (the message
+    names both, and `make migrate` when the database is behind); one that does not answer yet is left
+    to /api/health to report."""
+    from storage.db import get_engine
+    from storage.migrate import SchemaMismatch
+
+    log = logging.getLogger("grainlab.api")
+    try:
+        get_engine()
+    except SchemaMismatch as exc:
+        log.error("refusing to start: %s", exc)
+        raise
+    except Exception as exc:  # noqa: BLE001 - the API starts and reports the database down
+        log.warning("the database is not available yet: %s", exc)
 
 
 def _redact_access_log() -> None:

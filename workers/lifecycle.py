@@ -1,6 +1,7 @@
-"""A worker's lifecycle: fresh database connections in each pool process; in the main process a
-beat that keeps its beacon (core/fleet.py, read by /api/health) and sweeps every other beat; at a
-warm shutdown, the running cases interrupted and requeued (workers/stopping.py)."""
+"""A worker's lifecycle: at start, a database at another schema revision refused; fresh database
+connections in each pool process; in the main process a beat that keeps its beacon (core/fleet.py,
+read by /api/health) and sweeps every other beat; at a warm shutdown, the running cases interrupted
+and requeued (workers/stopping.py)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,12 @@ import threading
 from concurrent.futures import Future, wait
 
 import redis
-from celery.signals import worker_process_init, worker_ready, worker_shutdown, worker_shutting_down
+from celery.signals import worker_init, worker_process_init, worker_ready, worker_shutdown, worker_shutting_down
 
 from core import fleet
 from core.config import get_settings
-from storage.db import reset_engine
+from storage.db import get_engine, reset_engine
+from storage.migrate import SchemaMismatch
 
 from . import stopping
 from .execute import worker_yade_version
@@ -24,6 +26,20 @@ FIRST_BEAT_WAIT_S = 10.0  # how long the first beat waits for the launcher's --v
 _stopping = threading.Event()
 _beacon_lock = threading.Lock()
 _pool: list[object] = []  # the main process's task pool, once it is ready
+
+
+@worker_init.connect
+def _open_database(**_: object) -> None:
+    """A worker refuses to start on a database at another schema revision than the code's (the message
+    names both, and `make migrate` when the database is behind); one that does not answer yet fails
+    its tasks as before."""
+    try:
+        get_engine().dispose()  # no connection of the main process is inherited by the pool's forks
+    except SchemaMismatch as exc:
+        log.critical("refusing to start: %s", exc)
+        raise SystemExit(f"grainlab worker refusing to start: {exc}") from None  # a signal's Exception is only logged
+    except Exception as exc:  # noqa: BLE001 - as before migrations: the tasks meet the error
+        log.warning("the database is not available yet: %s", exc)
 
 
 @worker_process_init.connect

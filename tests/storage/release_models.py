@@ -1,0 +1,124 @@
+# storage/models.py as grainlab's last release had it (commit 3a1f667, the models before the index
+# ix_cases_study_updated): tests/storage/test_migrations.py makes a database of that release from it.
+# Kept as it was below these lines.
+"""Database models: studies, cases, their attempts, and prepared specimens.
+
+A case's parameters define it (and its hash); what changes while it runs
+(state, progress, attempts, result file) lives beside them.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from typing import Any
+
+from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Integer, String, Text
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.types import TypeDecorator
+
+LAYOUT_VERSION = 1
+CASE_STATES = ("queued", "preparing", "running", "done", "failed", "cancelled")
+FINISHED = ("done", "failed", "cancelled")
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class UTCDateTime(TypeDecorator):
+    """Timestamps in UTC, timezone-aware on every backend (SQLite forgets the zone)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value, dialect):
+        return value.astimezone(timezone.utc) if value is not None and value.tzinfo else value
+
+    def process_result_value(self, value, dialect):
+        if value is not None and value.tzinfo is None:
+            return value.replace(tzinfo=timezone.utc)
+        return value
+
+
+class Base(DeclarativeBase):
+    type_annotation_map = {dict[str, Any]: JSON, list[Any]: JSON, datetime: UTCDateTime}
+
+
+class Study(Base):
+    __tablename__ = "studies"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), index=True)
+    kind: Mapped[str] = mapped_column(String(40), index=True)
+    spec: Mapped[dict[str, Any]]
+    swept: Mapped[list[Any]]
+    priority: Mapped[int] = mapped_column(default=0)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
+    cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
+    dataset_key: Mapped[str | None] = mapped_column(String(64), default=None)
+
+    cases: Mapped[list[Case]] = relationship(back_populates="study", order_by="Case.id")
+
+
+class Specimen(Base):
+    """A prepared specimen (triaxial) or deposited layer (impact), shared by cases."""
+
+    __tablename__ = "specimens"
+
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)  # the specimen hash
+    kind: Mapped[str] = mapped_column(String(40))
+    params: Mapped[dict[str, Any]]
+    state: Mapped[str] = mapped_column(String(16), default="pending")  # pending|preparing|ready|failed
+    path: Mapped[str | None] = mapped_column(Text, default=None)  # relative to the data directory
+    checksum: Mapped[str | None] = mapped_column(String(64), default=None)
+    info: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    reason: Mapped[str | None] = mapped_column(Text, default=None)
+    worker: Mapped[str | None] = mapped_column(String(200), default=None)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(default=None)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Case(Base):
+    __tablename__ = "cases"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"), index=True)
+    kind: Mapped[str] = mapped_column(String(40))
+    hash: Mapped[str] = mapped_column(String(64), index=True)
+    params: Mapped[dict[str, Any]]
+    point: Mapped[dict[str, Any]]  # the swept values of this case
+    state: Mapped[str] = mapped_column(String(16), default="queued", index=True)
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    status: Mapped[dict[str, Any]] = mapped_column(default=dict)  # iteration, time, eta, phase
+    specimen_id: Mapped[str | None] = mapped_column(ForeignKey("specimens.id"), default=None)
+    cache_hit: Mapped[bool] = mapped_column(Boolean, default=False)
+    source_case_id: Mapped[int | None] = mapped_column(Integer, default=None)
+    summary: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    result_path: Mapped[str | None] = mapped_column(Text, default=None)  # relative to the data directory
+    checksum: Mapped[str | None] = mapped_column(String(64), default=None)
+    reason: Mapped[str | None] = mapped_column(Text, default=None)
+    priority: Mapped[int] = mapped_column(default=0)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    study: Mapped[Study] = relationship(back_populates="cases")
+    attempts: Mapped[list[Attempt]] = relationship(back_populates="case", order_by="Attempt.number")
+
+
+class Attempt(Base):
+    """One try at running a case: who ran it, when, and how it ended."""
+
+    __tablename__ = "attempts"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    case_id: Mapped[int] = mapped_column(ForeignKey("cases.id"), index=True)
+    number: Mapped[int]
+    worker: Mapped[str | None] = mapped_column(String(200), default=None)
+    started_at: Mapped[datetime] = mapped_column(default=utcnow)
+    heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow)
+    ended_at: Mapped[datetime | None] = mapped_column(default=None)
+    outcome: Mapped[str] = mapped_column(String(16), default="running")  # running|done|failed|cancelled|lost
+    reason: Mapped[str | None] = mapped_column(Text, default=None)
+    log_path: Mapped[str | None] = mapped_column(Text, default=None)
+
+    case: Mapped[Case] = relationship(back_populates="attempts")

@@ -15,10 +15,24 @@ TEST_JOBS ?= 2
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test test-budget up down status install test-deps validate-triaxial validate-impact reliability fuzz goldens clean
+.PHONY: demo test test-budget up down status install migrate revision test-deps validate-triaxial validate-impact reliability fuzz goldens clean
 
 install:
 	@bin/stack install
+
+# The database (GRAINLAB_DATABASE_URL, else var/grainlab.sqlite) to the code's schema revision;
+# `make up` does it first. storage/MIGRATIONS.md says more.
+migrate:
+	@bin/stack migrate
+
+# A new schema revision from what the models changed: make revision M="add attempts.resumed_from".
+# Alembic compares the models with a scratch SQLite database at the head revision.
+revision: install
+	@test -n "$(M)" || { echo 'usage: make revision M="what the revision changes"' >&2; exit 2; }
+	@scratch=$$(mktemp -d) && trap 'rm -rf "$$scratch"' EXIT && \
+	  export GRAINLAB_DATA_DIR="$$scratch" GRAINLAB_DATABASE_URL="sqlite:///$$scratch/head.sqlite" && \
+	  .venv/bin/python -m storage.migrate upgrade head && \
+	  .venv/bin/python -m storage.migrate revision --autogenerate -m "$(M)"
 
 up:
 	@bin/stack up

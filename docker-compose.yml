@@ -9,11 +9,12 @@ services:
       interval: 5s
       retries: 10
 
-  api:
+  # the database to the code's schema revision before the API and the worker start (they refuse
+  # a database behind it); a database already there is left as it is
+  migrate:
     build: .
     image: grainlab:latest
-    # X-Forwarded-* are believed from GRAINLAB_TRUSTED_PROXIES only, not by uvicorn
-    command: ["uvicorn", "api.main:app", "--host", "0.0.0.0", "--port", "8000", "--no-proxy-headers"]
+    command: ["python", "-m", "storage.migrate", "upgrade", "head"]
     environment: &grainlab-env
       GRAINLAB_REDIS_URL: redis://redis:6379/0
       GRAINLAB_DATA_DIR: /data
@@ -27,11 +28,22 @@ services:
       GRAINLAB_YADE_ALLOCATOR: ${GRAINLAB_YADE_ALLOCATOR:-jemalloc}
     volumes:
       - grainlab-data:/data
+    restart: "no"
+
+  api:
+    image: grainlab:latest
+    # X-Forwarded-* are believed from GRAINLAB_TRUSTED_PROXIES only, not by uvicorn
+    command: ["uvicorn", "api.main:app", "--host", "0.0.0.0", "--port", "8000", "--no-proxy-headers"]
+    environment: *grainlab-env
+    volumes:
+      - grainlab-data:/data
     ports:
       - "${GRAINLAB_PORT:-8000}:8000"
     depends_on:
       redis:
         condition: service_healthy
+      migrate:
+        condition: service_completed_successfully
     healthcheck:
       test: ["CMD", "curl", "-fsS", "http://127.0.0.1:8000/api/health"]
       interval: 10s
@@ -51,6 +63,8 @@ services:
     depends_on:
       redis:
         condition: service_healthy
+      migrate:
+        condition: service_completed_successfully
       api:
         condition: service_started
 

@@ -72,3 +72,12 @@ def test_compose_api_answers_its_healthcheck_and_service_name(monkeypatch):
         assert hosts._allowed(hostname(host), {"server": ("172.18.0.3", 8000)}), host
     assert not hosts._allowed("evil.example", {"server": ("172.18.0.3", 8000)})
     assert "--no-proxy-headers" in api["command"]  # forwarded headers are the app's to believe
+
+
+def test_compose_migrates_the_database_before_the_api_and_the_worker_start():
+    """They refuse a database behind the code: a one-off service upgrades it first (storage/MIGRATIONS.md)."""
+    services = compose_config()["services"]
+    assert services["migrate"]["command"][-4:] == ["-m", "storage.migrate", "upgrade", "head"]
+    for service in ("api", "worker"):
+        assert services[service]["depends_on"]["migrate"]["condition"] == "service_completed_successfully", service
+    assert services["migrate"]["environment"] == services["api"]["environment"]  # the same database

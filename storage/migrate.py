@@ -165,9 +165,28 @@ def main(argv: Sequence[str] | None = None) -> None:
     if not hasattr(options, "cmd"):
         cli.parser.error("too few arguments")
     get_settings().data_dir.mkdir(parents=True, exist_ok=True)  # the default SQLite file's folder
+    if options.cmd[0].__name__ == "upgrade":
+        _refuse_newer(get_settings().sqlalchemy_url)
     config = alembic_config()
     config.cmd_opts = options
     cli.run_cmd(config, options)
+
+
+def _refuse_newer(url: str) -> None:
+    """Exit naming both revisions when the database is newer than the code (alembic would only say
+    it cannot locate the database's revision)."""
+    from .db import make_engine
+
+    engine = make_engine(url)
+    try:
+        with engine.connect() as conn:
+            revision = current_revision(conn)
+            if revision is not None and not _known(revision):
+                check(conn, revision)
+    except SchemaAhead as exc:
+        sys.exit(f"refusing to upgrade: {exc}")
+    finally:
+        engine.dispose()
 
 
 if __name__ == "__main__":

@@ -211,7 +211,7 @@ def test_a_database_behind_the_code_is_refused_naming_make_migrate_and_both_revi
     get_engine()  # upgraded: opened
 
 
-def test_a_database_newer_than_the_code_is_refused_naming_both_revisions(settings_env, database_url):
+def test_a_database_newer_than_the_code_is_refused_naming_both_revisions(settings_env, database_url, tmp_path):
     from storage.db import get_engine, reset_engine
 
     engine = get_engine()
@@ -223,6 +223,9 @@ def test_a_database_newer_than_the_code_is_refused_naming_both_revisions(setting
     message = str(refused.value)
     assert "revision 0099" in message and f"revision {migrate.head_revision()}" in message
     assert "newer than this code" in message
+    upgrade = _run_migrate(database_url, tmp_path, "upgrade", "head")  # make migrate refuses it too
+    assert upgrade.returncode == 1 and "revision 0099" in upgrade.stderr, upgrade.stderr
+    assert f"revision {migrate.head_revision()}" in upgrade.stderr
 
 
 @pytest.mark.parametrize("where", ["behind", "ahead"])

@@ -45,6 +45,11 @@ Its phases live beside it: impact_case (the job, constants, shared state),
 impact_deposition and impact_layer (the layer), impact_ledger (the contact
 ledger), impact_run (the impact) and impact_analysis (the summary).
 
+A run checkpoints into job.json's checkpoint_dir at the release and, every
+checkpoint_interval_s, at the pause before a contact renewal (impact_renewal_steps), and
+resumes from the newest checkpoint of this job found there (impact_checkpoint.py;
+simulations/IMPACT.md, "Checkpoints").
+
 Exit codes: yade_job.
 """
 
@@ -56,6 +61,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(sys._getframe().f_code.co_fil
 
 import numpy as np  # noqa: E402
 
+import yade_checkpoint as yk  # noqa: E402
 import yade_common as yc  # noqa: E402
 import yade_job as yj  # noqa: E402
 
@@ -71,6 +77,7 @@ job = yj.Job(PARAMS, PREP_WEIGHT_IN_RUN)
 
 # the phase modules read the job as they are imported (impact_case)
 from impact_analysis import analyse  # noqa: E402
+from impact_checkpoint import checkpoint, resume  # noqa: E402
 from impact_case import IMPACT_RENEWAL_STEPS, P, S  # noqa: E402
 from impact_deposition import prep_tick  # noqa: E402
 from impact_layer import load_layer, prepare  # noqa: E402
@@ -89,17 +96,38 @@ OUTPUT_NAMES = ("time", "projectile_force_z", "projectile_velocity_z", "projecti
 
 
 def main():
-    layer = yj.starting_specimen(job, S, prepare, load_layer, lambda: {"particles": len(S.sphere_ids)})
-    if layer is None:
-        return 0
+    ck = yk.Checkpoints(job, "impact") if job.mode == "run" else None
+    found = ck.latest() if ck else None
+    resumed_from = None
+    if found and found[1]["at"] == "release" and job.specimen and os.path.exists(job.specimen):
+        # at the release the layer is the better checkpoint: loaded and released as the
+        # uninterrupted run did, it gives its figures to the bit (IMPACT.md, "Checkpoints")
+        state = found[1]
+        layer = load_layer()
+        start_impact()
+        job.will_prepare, job.prep_span, job.run_span = state["will_prepare"], None, tuple(state["run_span"])
+        resumed_from = {"at": "release", "iteration": state["iteration"], "time": state["time"],
+                        "fraction": state["fraction"], "scene": "layer"}
+    elif found:
+        layer, resumed_from = resume(*found)
+    else:
+        layer = yj.starting_specimen(job, S, prepare, load_layer, lambda: {"particles": len(S.sphere_ids)})
+        if layer is None:
+            return 0
+        start_impact()
+        checkpoint(ck, layer, "release")
 
-    start_impact()
+    def between():
+        if ck.due():
+            checkpoint(ck, layer, "impact")
+
     timing = R.timing = yc.PhaseTiming("impact")
-    O.run(1, True)       # forces are not saved with the layer: one step, then the
-    yj.check_error(S)    # reference record (E(0), static F_bot)
-    impact_tick()
+    if resumed_from is None or resumed_from["at"] == "release":
+        O.run(1, True)       # forces are not saved with the layer: one step, then the
+        yj.check_error(S)    # reference record (E(0), static F_bot)
+        impact_tick()
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=IMPACT_RENEWAL_STEPS,
-                    renew=renew_during_impact)
+                    renew=lambda: renew_during_impact(between))
     timing.dump(particles=len(S.sphere_ids), ledger_wall_s=ContactLedger.wall)
     yj.check_error(S)
     if S.diverged:
@@ -112,7 +140,9 @@ def main():
         "projectile_force_z": "contact force on the projectile, positive up, gravity excluded",
         "bottom_force_z": "force of the layer on the bottom, positive downwards (compression)",
         "projectile_penetration": "z at first contact minus z, positive downwards",
-    })
+    }, resumed_from=resumed_from,
+        checkpoints={"written": ck.written, "save_wall_s": ck.save_wall_s, "interval_s": ck.interval})
+    ck.remove_all()
     job.progress.emit(1.0, "impact")
     return 0
 

@@ -98,7 +98,11 @@ class ContactLedger:
             cls.opened += 1
 
 
-def renew_during_impact():
+def renew_during_impact(between=None):
+    """The ledger's pass, between() (a checkpoint: the scene as a resumed run loads it, the ledger
+    as its pass left it), the contacts made again, the ledger rebased on them."""
     ContactLedger.run_pass()
+    if between:
+        between()
     yc.renew_contacts()
     ContactLedger.rebase()

@@ -1,0 +1,92 @@
+"""The impact's checkpoints (yade_checkpoint.py): what the run needs to continue, saved with the
+scene, and a run continued from them (simulations/IMPACT.md, "Checkpoints").
+
+Two points: "release", once the projectile is placed and the case's law applied (before the
+first step), and "impact", at the pause before a contact renewal (every impact_renewal_steps)
+once a checkpoint is due, after the contact ledger's pass that comes before the renewal. A
+resumed run loads the scene with yade_common.load_scene, whose renewal is the one the
+uninterrupted run makes at that pause, and takes the ledger's references from the contacts
+the file holds, as they were at its pass.
+"""
+
+import os
+import time
+
+import numpy as np
+
+import yade_checkpoint as yk
+import yade_common as yc
+import yade_job as yj
+from yade import *  # noqa: F401,F403  (O, the engines and materials)
+from yade import utils  # noqa: F401
+from impact_case import P, S, job
+from impact_ledger import ContactLedger
+from impact_run import R
+
+# R's attributes saved as they are (plain numbers, booleans or None)
+RUN_STATE = ("pid", "mass", "inertia", "z_contact", "t0", "impulse", "impulse_time", "first_contact_t",
+             "last_contact_t", "rest_since", "at_rest", "e_total0", "f_bot_static", "last_record",
+             "record_interval", "n_records", "next_pass", "fine", "max_dt", "safety", "z_release", "iter0")
+LEDGER_STATE = ("lost_bending", "opened", "made", "passes", "wall", "bending")
+
+
+def case_fraction():
+    """How far the case is, as its progress bar counts it."""
+    a, b = job.run_span
+    return a + (b - a) * min(1.0, max(0.0, (O.time - R.t0) / float(P["duration_s"])))
+
+
+def checkpoint(ck, layer, at):
+    """The impact's state saved with the scene; `at` names the point ("release", "impact")."""
+    state = {k: getattr(R, k) for k in RUN_STATE}
+    state.update(
+        at=at, layer=layer, sphere_ids=list(S.sphere_ids), layer_mass=S.layer_mass,
+        bending_nan=bool(getattr(R, "bending_nan", False)), impact_wall_s=time.time() - R.wall0,
+        ledger={k: getattr(ContactLedger, k) for k in LEDGER_STATE},
+        warnings=list(yj.WARNINGS), will_prepare=bool(job.will_prepare), run_span=list(job.run_span),
+        progress=job.progress.last, fraction=case_fraction(), iteration=int(O.iter), time=float(O.time))
+    ck.save(state, {k: np.asarray(v, dtype=np.float64) for k, v in R.rec.items()})
+
+
+def ledger_from_scene():
+    """The ledger's keys and references as its pass left them: the contacts the scene holds."""
+    b = ContactLedger.ID_BITS
+    ContactLedger.phys = {(I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2: I.phys for I in O.interactions}
+    ContactLedger.keys = set(ContactLedger.phys)
+
+
+def resume(folder, state, arrays):
+    """The impact continued from a checkpoint: the scene loaded and its contacts made again (as the
+    uninterrupted run makes them at that pause), the ledger rebased, R and S put back. Returns
+    (the layer's info, resumed_from)."""
+    O.load(os.path.join(folder, yk.SCENE))
+    yc.set_geometry_rotations()
+    for k in RUN_STATE:
+        setattr(R, k, state[k])
+    for k, v in state["ledger"].items():
+        setattr(ContactLedger, k, v)
+    # no renewal_warning: the contacts lost and new here are the ones the uninterrupted run's
+    # renewal at this pause loses and makes, in a scene that moves
+    if state["at"] == "release":
+        yc.renew_contacts()   # before the ledger's first pass: nothing noted yet
+    else:
+        ledger_from_scene()
+        yc.renew_contacts()
+        ContactLedger.rebase()
+    S.phase = "impact"
+    S.sphere_ids = list(state["sphere_ids"])
+    S.layer_mass = state["layer_mass"]
+    R.bending_nan = state["bending_nan"]
+    R.stepper = yc.find_engine(GlobalStiffnessTimeStepper)
+    R.law = yc.find_engine(InteractionLoop).lawDispatcher.functors[0]
+    # the records as lists of Python numbers again, as record() appends them
+    R.rec = {k: [float(x) for x in arrays[k]] for k in arrays}
+    R.wall0 = time.time() - state["impact_wall_s"]
+    job.will_prepare = state["will_prepare"]
+    job.prep_span, job.run_span = None, tuple(state["run_span"])
+    job.progress.last = state["progress"]
+    for w in state["warnings"]:
+        if w not in yj.WARNINGS:
+            yj.WARNINGS.append(w)
+    return state["layer"], {"at": state["at"], "iteration": state["iteration"], "time": state["time"],
+                            "fraction": state["fraction"]}

@@ -1,0 +1,232 @@
+"""Checkpoints and resume of an impact, with real YADE children (impact_checkpoint.py).
+
+Writing checkpoints moves no figure; a run SIGKILLed at about 60 % and run again with the same job
+resumes from its last checkpoint and ends with the uninterrupted run's records (to the bit but for
+the last bit of the sums over every contact: simulations/IMPACT.md, "Checkpoints"); a run stopped
+by the service's stop-requested file checkpoints, exits with EXIT_STOPPED and resumes; a damaged
+checkpoint and one of another job are skipped, naming why, and the run starts afresh.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simulations import get_kind
+from simulations.runner import EXIT_STOPPED, child_env, command, request_stop, write_job
+from tests.goldens import make
+
+pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
+
+KIND = get_kind("impact")
+# the goldens' layer (431 grains); an impact long enough to kill in its middle, its contacts made
+# again every 20 steps (the pauses where a checkpoint can be written)
+SMALL = {**make.IMPACT, "duration_s": 0.06, "impact_renewal_steps": 20}
+# sums over every contact: the resumed run's collider makes a few wall contacts in another order
+# than the uninterrupted run's (the same contacts), so these may differ in their last bit
+CONTACT_SUMS = ("strain_energy", "energy_balance_error")
+ROUND_OFF = 1e-14   # of the array's largest |value| (measured: 1.9e-18)
+
+
+def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval: float | None = 0.05) -> Path:
+    return write_job(kind=KIND, params=params, mode=mode, specimen_path=work / "layer.yade.gz",
+                     output_dir=work / name, checkpoint_dir=None if interval is None else work / "ck",
+                     checkpoint_interval_s=interval or 1.0)
+
+
+def _newest_fraction(ck: Path) -> float:
+    """The case's fraction at the newest whole checkpoint in ck (-1 if none)."""
+    try:
+        for c in sorted(ck.iterdir(), reverse=True):
+            if (c / "manifest.json").exists():
+                return json.loads((c / "state.json").read_text())["fraction"]
+    except (OSError, ValueError):   # the child is writing or pruning a folder: look again
+        pass
+    return -1.0
+
+
+def run(job: Path, kill_at: float | None = None) -> dict | None:
+    """The child run to its end (its result.json), or SIGKILLed as soon as it has written a
+    checkpoint at kill_at of the case or beyond."""
+    proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    if kill_at is not None:
+        ck = Path(json.loads(job.read_text())["checkpoint_dir"])
+        while proc.poll() is None and _newest_fraction(ck) < kill_at:
+            time.sleep(0.005)
+        os.kill(proc.pid, signal.SIGKILL)
+    err = proc.communicate(timeout=300)[1]
+    if kill_at is not None:
+        assert proc.returncode == -signal.SIGKILL, f"the child ended before {kill_at}: {err[-2000:]}"
+        return None
+    assert proc.returncode == 0, err[-2000:]
+    record = "specimen.json" if json.loads(job.read_text())["mode"] == "prepare" else "result.json"
+    return json.loads((job.parent / record).read_text())
+
+
+def arrays(job: Path) -> dict[str, np.ndarray]:
+    with np.load(job.parent / "result.npz") as z:
+        return {k: z[k] for k in z.files}
+
+
+def checkpoints(work: Path) -> list[Path]:
+    return sorted((work / "ck").iterdir(), reverse=True)
+
+
+def assert_as_uninterrupted(now: dict, full: dict) -> None:
+    """The uninterrupted run's records: to the bit, the sums over every contact to round-off."""
+    assert set(now) == set(full)
+    for name, values in full.items():
+        if name in CONTACT_SUMS:
+            scale = np.max(np.abs(values))
+            assert np.max(np.abs(now[name] - values)) <= ROUND_OFF * scale, name
+        else:
+            assert np.array_equal(now[name], values), name
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    work = tmp_path_factory.mktemp("impck")
+    run(job_file(work, "prepare", SMALL, mode="prepare", interval=None))
+    return work
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(work):
+    job = job_file(work, "full", SMALL, interval=None)   # no checkpoints
+    return run(job), arrays(job)
+
+
+def test_writing_checkpoints_does_not_move_the_figures(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "every-pause", SMALL, interval=1e-6)   # a checkpoint at every renewal pause
+    result = run(job)
+    assert result["checkpoints"]["written"] >= 10 and result["resumed_from"] is None
+    assert full["checkpoints"]["written"] == 0
+    now = arrays(job)
+    for name, values in full_arrays.items():
+        assert np.array_equal(now[name], values), name
+    for name, value in full["attrs"].items():   # every scalar but the machine's speed
+        if "wall" not in name and name != "particle_steps_per_s":
+            assert result["attrs"][name] == value or value != value == result["attrs"][name], name
+    assert not (work / "ck").exists()   # removed once the result is written
+
+
+def test_the_golden_impact_with_checkpoints_keeps_its_figures(work):
+    # the golden case (no renewal: its one checkpoint is the release's) on the same layer
+    stored = make.read(make.GOLDENS[4])
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "golden", make.IMPACT, interval=1e-6)
+    result = run(job)
+    if result["yade_version"] != stored["yade_version"]:
+        pytest.skip(f"the records were made with YADE {stored['yade_version']}")
+    assert result["checkpoints"]["written"] == 1
+    now = arrays(job)
+    assert set(now) == set(stored["arrays"])
+    for name, values in stored["arrays"].items():
+        assert np.array_equal(now[name], values), name
+
+
+def test_a_run_killed_at_60_percent_resumes_and_ends_as_the_uninterrupted_one(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "killed", SMALL)
+    run(job, kill_at=0.6)
+    assert checkpoints(work)
+    assert not (job.parent / "result.json").exists()
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "impact" and at["fraction"] >= 0.5, at
+    assert at["iteration"] > 0 and at["time"] > 0
+    assert_as_uninterrupted(arrays(job), full_arrays)
+    for name in ("max_projectile_force", "max_bottom_force_increase", "final_penetration", "impact_iterations",
+                 "contacts_opened", "contacts_made", "final_contact_opening_bending_loss", "first_contact_time",
+                 "impulse_projectile_force", "initial_total_energy", "static_bottom_force", "end_time"):
+        assert result["attrs"][name] == full["attrs"][name], name
+    assert result["attrs"]["max_abs_energy_balance_error"] == pytest.approx(
+        full["attrs"]["max_abs_energy_balance_error"], rel=ROUND_OFF)
+    assert not (work / "ck").exists()   # removed once the result is written
+
+
+def test_a_run_killed_after_its_release_resumes_there_from_the_layer(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "early", SMALL, interval=3600.0)   # the release's checkpoint only
+    run(job, kill_at=0.0)
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "release" and at["fraction"] == 0.0 and at["scene"] == "layer", at
+    now = arrays(job)   # the layer loaded and released as the uninterrupted run did: to the bit
+    for name, values in full_arrays.items():
+        assert np.array_equal(now[name], values), name
+
+
+def test_a_stop_request_makes_the_child_checkpoint_and_exit_then_a_rerun_resumes(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "stopped", SMALL, interval=3600.0)   # no checkpoint falls due by itself
+    proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    while proc.poll() is None and _newest_fraction(work / "ck") < 0.0:   # released
+        time.sleep(0.005)
+    request_stop(job.parent)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == EXIT_STOPPED, err[-2000:]
+    assert "stopping as the service asked" in out
+    assert not (job.parent / "result.json").exists()
+    assert _newest_fraction(work / "ck") > 0.0   # a checkpoint past the release
+    (job.parent / "stop-requested").unlink()
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "impact" and at["fraction"] > 0.0, at
+    assert_as_uninterrupted(arrays(job), full_arrays)
+
+
+def _killed_with_checkpoints(work: Path, name: str) -> Path:
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, name, SMALL)
+    run(job, kill_at=0.6)
+    assert len(checkpoints(work)) >= 2   # 3 when the kill came before the oldest was removed
+    return job
+
+
+def test_a_damaged_checkpoint_is_skipped_and_the_run_starts_afresh(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    job = _killed_with_checkpoints(work, "damaged")
+    newest, *older = checkpoints(work)
+    scene = newest / "scene.yade.gz"
+    data = bytearray(scene.read_bytes())
+    data[len(data) // 2] ^= 0xFF                                        # one byte flipped
+    scene.write_bytes(bytes(data))
+    for folder in older:   # the kill may have come while a folder was made or removed
+        state = folder / "state.npz"
+        if state.exists():
+            state.write_bytes(state.read_bytes()[: state.stat().st_size // 2])  # cut short
+    result = run(job)
+    assert result["resumed_from"] is None
+    skipped = [w for w in result["warnings"] if "skipped" in w]
+    assert any(str(newest) in w and "scene.yade.gz does not match its checksum" in w for w in skipped), skipped
+    for folder in older:
+        assert any(str(folder) in w and ("state.npz does not match its checksum" in w or "no readable manifest" in w)
+                   for w in skipped), skipped
+    now = arrays(job)
+    for name, values in full_arrays.items():   # a fresh start from the same layer: the uninterrupted run
+        assert np.array_equal(now[name], values), name
+
+
+def test_a_checkpoint_of_another_job_is_skipped(work, uninterrupted):
+    _killed_with_checkpoints(work, "other-of")
+    job = job_file(work, "other", {**SMALL, "beta_r": 0.1})
+    result = run(job)
+    assert result["resumed_from"] is None
+    assert any("belongs to another job (params.beta_r differ)" in w for w in result["warnings"]), result["warnings"]
+    assert result["attrs"]["max_projectile_force"] != uninterrupted[0]["attrs"]["max_projectile_force"]

@@ -3,10 +3,11 @@ scene, and a run continued from them (simulations/IMPACT.md, "Checkpoints").
 
 Two points: "release", once the projectile is placed and the case's law applied (before the
 first step), and "impact", at the pause before a contact renewal (every impact_renewal_steps)
-once a checkpoint is due, after the contact ledger's pass that comes before the renewal. A
-resumed run loads the scene with yade_common.load_scene, whose renewal is the one the
-uninterrupted run makes at that pause, and takes the ledger's references from the contacts
-the file holds, as they were at its pass.
+once a checkpoint is due, after the contact ledger's pass that comes before the renewal. A run
+resumed at "impact" loads the scene, takes the ledger's references from the contacts the file
+holds (as they were at its pass) and makes the contacts again, as the uninterrupted run does at
+that pause. At "release" impact.main prefers the layer file (loaded and released again); this
+module's resume is for a run whose layer is gone.
 """
 
 import os
@@ -65,14 +66,15 @@ def resume(folder, state, arrays):
         setattr(R, k, state[k])
     for k, v in state["ledger"].items():
         setattr(ContactLedger, k, v)
-    # no renewal_warning: the contacts lost and new here are the ones the uninterrupted run's
-    # renewal at this pause loses and makes, in a scene that moves
-    if state["at"] == "release":
-        yc.renew_contacts()   # before the ledger's first pass: nothing noted yet
-    else:
+    if state["at"] != "release":
+        # no renewal_warning: the contacts lost and new here are the ones the uninterrupted run's
+        # renewal at this pause loses and makes, in a scene that moves
         ledger_from_scene()
         yc.renew_contacts()
         ContactLedger.rebase()
+    # at the release no renewal: the uninterrupted run makes none there, and one would shift every
+    # later iteration by one (the time stepper's updates with them); the scene as O.load gives it
+    # steps slower until the first renewal (IMPACT.md, "Checkpoints")
     S.phase = "impact"
     S.sphere_ids = list(state["sphere_ids"])
     S.layer_mass = state["layer_mass"]

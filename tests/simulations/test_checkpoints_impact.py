@@ -170,6 +170,23 @@ def test_a_run_killed_after_its_release_resumes_there_from_the_layer(work, unint
         assert np.array_equal(now[name], values), name
 
 
+def test_a_run_killed_after_its_release_resumes_from_its_scene_when_the_layer_is_gone(work, uninterrupted):
+    full, full_arrays = uninterrupted
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "no-layer", SMALL, interval=3600.0)
+    run(job, kill_at=0.0)
+    # the same job with its layer gone (the path is not part of a checkpoint's identity)
+    job = write_job(kind=KIND, params=SMALL, mode="run", specimen_path=work / "gone.yade.gz", output_dir=job.parent,
+                    checkpoint_dir=work / "ck", checkpoint_interval_s=3600.0)
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "release" and "scene" not in at, at
+    assert not (work / "gone.yade.gz").exists()   # resumed, not deposited again
+    now = arrays(job)   # the scene read back as saved, no renewal: to the bit
+    for name, values in full_arrays.items():
+        assert np.array_equal(now[name], values), name
+
+
 def test_a_stop_request_makes_the_child_checkpoint_and_exit_then_a_rerun_resumes(work, uninterrupted):
     full, full_arrays = uninterrupted
     shutil.rmtree(work / "ck", ignore_errors=True)

@@ -8,7 +8,8 @@ case twice without checkpoints (is it deterministic?), once writing a checkpoint
 pause (does writing move a figure?), and once per --kill fraction SIGKILLed as soon as it has
 written a checkpoint at that fraction of the case or beyond, then run again to resume. Prints one
 JSON line per comparison: for each array, whether it is the reference's to the bit and its largest
-difference relative to the reference's largest |value|; the summary figures of both.
+difference relative to the reference's largest |value|; the summary figures of both; for a resumed
+run, the size of each checkpoint's scene file it found.
 """
 
 from __future__ import annotations
@@ -125,8 +126,12 @@ def main() -> None:
     for f in a.kill:
         job = case.job(f"killed-{f}", interval=0.05)
         case.run(job, kill_at=f)
+        ck = a.work / f"ck-killed-{f}"
+        scenes = {c.name: (c / "scene.yade.gz").stat().st_size for c in sorted(ck.iterdir())
+                  if (c / "manifest.json").exists()}
         result = case.run(job)
-        compare("resumed", ref[0], (result, arrays(job)), kill_at=f, resumed_from=result["resumed_from"])
+        compare("resumed", ref[0], (result, arrays(job)), kill_at=f, resumed_from=result["resumed_from"],
+                scene_bytes=scenes)
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ def checkpoint(ck, layer, at):
     """The impact's state saved with the scene; `at` names the point ("release", "impact")."""
     state = {k: getattr(R, k) for k in RUN_STATE}
     state.update(
-        at=at, layer=layer, sphere_ids=list(S.sphere_ids), layer_mass=S.layer_mass,
+        at=at, layer=layer, layer_mass=S.layer_mass,
         bending_nan=bool(getattr(R, "bending_nan", False)), impact_wall_s=time.time() - R.wall0,
         ledger={k: getattr(ContactLedger, k) for k in LEDGER_STATE},
         warnings=list(yj.WARNINGS), will_prepare=bool(job.will_prepare), run_span=list(job.run_span),
@@ -76,7 +76,8 @@ def resume(folder, state, arrays):
     # later iteration by one (the time stepper's updates with them); the scene as O.load gives it
     # steps slower until the first renewal (IMPACT.md, "Checkpoints")
     S.phase = "impact"
-    S.sphere_ids = list(state["sphere_ids"])
+    # the layer's grains, in the bodies' order as load_layer lists them: every sphere but the projectile
+    S.sphere_ids = [b.id for b in O.bodies if isinstance(b.shape, Sphere) and b.id != R.pid]
     S.layer_mass = state["layer_mass"]
     R.bending_nan = state["bending_nan"]
     R.stepper = yc.find_engine(GlobalStiffnessTimeStepper)

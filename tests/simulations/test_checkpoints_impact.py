@@ -14,6 +14,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -247,3 +248,17 @@ def test_a_checkpoint_of_another_job_is_skipped(work, uninterrupted):
     assert result["resumed_from"] is None
     assert any("belongs to another job (params.beta_r differ)" in w for w in result["warnings"]), result["warnings"]
     assert result["attrs"]["max_projectile_force"] != uninterrupted[0]["attrs"]["max_projectile_force"]
+
+
+def test_the_resume_benchmark_compares_runs(work, tmp_path):
+    # bench/yade/impact_resume.py at tiny scale on the module's layer, so that IMPACT.md's command keeps working
+    shutil.copy(work / "layer.yade.gz", tmp_path / "layer.yade.gz")
+    proc = subprocess.run([sys.executable, "-m", "bench.yade.impact_resume", str(tmp_path), "--duration", "0.02",
+                           "--kill", "0.3"], cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = [json.loads(ln) for ln in proc.stdout.splitlines() if ln.startswith("{")]
+    compared = {ln["compare"]: ln for ln in lines if "compare" in ln}
+    assert set(compared) == {"uninterrupted twice", "writing a checkpoint at every pause", "resumed"}
+    assert all(row["bit_equal"] for row in compared["uninterrupted twice"]["arrays"].values())
+    assert compared["resumed"]["resumed_from"]["at"] == "impact" and compared["resumed"]["scene_bytes"]

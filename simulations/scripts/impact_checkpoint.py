@@ -29,6 +29,9 @@ RUN_STATE = ("pid", "mass", "inertia", "z_contact", "t0", "impulse", "impulse_ti
              "last_contact_t", "rest_since", "at_rest", "e_total0", "f_bot_static", "last_record",
              "record_interval", "n_records", "next_pass", "fine", "max_dt", "safety", "z_release", "iter0")
 LEDGER_STATE = ("lost_bending", "opened", "made", "passes", "wall", "bending")
+ORDER_HIGH, ORDER_LOW = "ledger_order_iteration", "ledger_order_ids"   # in state.npz, beside the records
+LOW_BITS = 2 * ContactLedger.ID_BITS     # a ledger key: iterMadeReal above the two body ids
+LOW_MASK = (1 << LOW_BITS) - 1
 
 
 def case_fraction():
@@ -46,13 +49,25 @@ def checkpoint(ck, layer, at):
         ledger={k: getattr(ContactLedger, k) for k in LEDGER_STATE},
         warnings=list(yj.WARNINGS), will_prepare=bool(job.will_prepare), run_span=list(job.run_span),
         progress=job.progress.last, fraction=case_fraction(), iteration=int(O.iter), time=float(O.time))
-    ck.save(state, {k: np.asarray(v, dtype=np.float64) for k, v in R.rec.items()})
+    arrays = {k: np.asarray(v, dtype=np.float64) for k, v in R.rec.items()}
+    # the order of the ledger's references: the rebase after the renewal sums the energy of the
+    # contacts it does not make again in that order (a key is wider than 64 bits: in two parts)
+    order = list(ContactLedger.phys)
+    arrays[ORDER_HIGH] = np.array([k >> LOW_BITS for k in order], dtype=np.int64)
+    arrays[ORDER_LOW] = np.array([k & LOW_MASK for k in order], dtype=np.int64)
+    ck.save(state, arrays)
 
 
-def ledger_from_scene():
-    """The ledger's keys and references as its pass left them: the contacts the scene holds."""
+def ledger_from_scene(order):
+    """The ledger's keys and references as its pass left them: the contacts the scene holds, in
+    the order the ledger held them (`order`, its keys)."""
     b = ContactLedger.ID_BITS
-    ContactLedger.phys = {(I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2: I.phys for I in O.interactions}
+    held = {(I.iterMadeReal << 2 * b) | (I.id1 << b) | I.id2: I.phys for I in O.interactions}
+    if set(order) != set(held):
+        yj.warn("checkpoint: the ledger's %d contacts are not the scene's %d: taken in the scene's order"
+                % (len(order), len(held)))
+        order = list(held)
+    ContactLedger.phys = {k: held[k] for k in order}
     ContactLedger.keys = set(ContactLedger.phys)
 
 
@@ -69,7 +84,9 @@ def resume(folder, state, arrays):
     if state["at"] != "release":
         # no renewal_warning: the contacts lost and new here are the ones the uninterrupted run's
         # renewal at this pause loses and makes, in a scene that moves
-        ledger_from_scene()
+        if ContactLedger.bending:   # else the ledger notes no contact (impact_ledger)
+            ledger_from_scene([(int(h) << LOW_BITS) | int(lo)
+                               for h, lo in zip(arrays[ORDER_HIGH], arrays[ORDER_LOW])])
         yc.renew_contacts()
         ContactLedger.rebase()
     # at the release no renewal: the uninterrupted run makes none there, and one would shift every
@@ -83,7 +100,7 @@ def resume(folder, state, arrays):
     R.stepper = yc.find_engine(GlobalStiffnessTimeStepper)
     R.law = yc.find_engine(InteractionLoop).lawDispatcher.functors[0]
     # the records as lists of Python numbers again, as record() appends them
-    R.rec = {k: [float(x) for x in arrays[k]] for k in arrays}
+    R.rec = {k: [float(x) for x in arrays[k]] for k in arrays if k not in (ORDER_HIGH, ORDER_LOW)}
     R.wall0 = time.time() - state["impact_wall_s"]
     job.will_prepare = state["will_prepare"]
     job.prep_span, job.run_span = None, tuple(state["run_span"])

@@ -64,7 +64,8 @@ class Case:
             ck = Path(json.loads(job.read_text())["checkpoint_dir"])
             while proc.poll() is None and newest_fraction(ck) < kill_at:
                 time.sleep(0.005)
-            os.kill(proc.pid, signal.SIGKILL)
+            if proc.poll() is None:   # else it ended first: said below
+                os.kill(proc.pid, signal.SIGKILL)
         err = proc.communicate()[1]
         if kill_at is not None:
             if proc.returncode != -signal.SIGKILL:

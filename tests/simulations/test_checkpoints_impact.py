@@ -28,13 +28,13 @@ from tests.goldens import make
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 
 KIND = get_kind("impact")
-# the goldens' layer (431 grains); an impact long enough to kill in its middle, its contacts made
+# the goldens' layer; an impact long enough to kill in its middle, its contacts made
 # again every 20 steps (the pauses where a checkpoint can be written)
 SMALL = {**make.IMPACT, "duration_s": 0.06, "impact_renewal_steps": 20}
 # sums over every contact: the resumed run's collider makes a few wall contacts in another order
 # than the uninterrupted run's (the same contacts), so these may differ in their last bit
 CONTACT_SUMS = ("strain_energy", "energy_balance_error")
-ROUND_OFF = 1e-14   # of the array's largest |value| (measured: 1.9e-18)
+ROUND_OFF = 1e-14   # of the array's largest |value|: their last bits (IMPACT.md, "Checkpoints")
 
 
 def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval: float | None = 0.05) -> Path:
@@ -63,7 +63,8 @@ def run(job: Path, kill_at: float | None = None) -> dict | None:
         ck = Path(json.loads(job.read_text())["checkpoint_dir"])
         while proc.poll() is None and _newest_fraction(ck) < kill_at:
             time.sleep(0.005)
-        os.kill(proc.pid, signal.SIGKILL)
+        if proc.poll() is None:   # else it ended first: said below
+            os.kill(proc.pid, signal.SIGKILL)
     err = proc.communicate(timeout=300)[1]
     if kill_at is not None:
         assert proc.returncode == -signal.SIGKILL, f"the child ended before {kill_at}: {err[-2000:]}"

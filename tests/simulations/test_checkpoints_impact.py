@@ -4,7 +4,8 @@ Writing checkpoints moves no figure; a run SIGKILLed at about 60 % and run again
 resumes from its last checkpoint and ends with the uninterrupted run's records (to the bit but for
 the last bit of the sums over every contact: simulations/IMPACT.md, "Checkpoints"); a run stopped
 by the service's stop-requested file checkpoints, exits with EXIT_STOPPED and resumes; a damaged
-checkpoint and one of another job are skipped, naming why, and the run starts afresh.
+checkpoint and one of another job are skipped, naming why, and the run starts afresh; a checkpoint
+folder that cannot be made leaves the run without checkpoints and its figures unmoved.
 """
 
 from __future__ import annotations
@@ -263,3 +264,15 @@ def test_the_resume_benchmark_compares_runs(work, tmp_path):
     assert set(compared) == {"uninterrupted twice", "writing a checkpoint at every pause", "resumed"}
     assert all(row["bit_equal"] for row in compared["uninterrupted twice"]["arrays"].values())
     assert compared["resumed"]["resumed_from"]["at"] == "impact" and compared["resumed"]["scene_bytes"]
+
+
+def test_a_checkpoint_dir_that_cannot_be_made_leaves_the_run_without_checkpoints(work, uninterrupted):
+    (work / "a-file").write_text("")
+    job = write_job(kind=KIND, params=SMALL, mode="run", specimen_path=work / "layer.yade.gz",
+                    output_dir=work / "unwritable", checkpoint_dir=work / "a-file" / "ck", checkpoint_interval_s=0.05)
+    result = run(job)
+    assert any("cannot be made" in w and "keeps no checkpoints" in w for w in result["warnings"]), result["warnings"]
+    assert result["checkpoints"]["written"] == 0 and result["resumed_from"] is None
+    now = arrays(job)
+    for name, values in uninterrupted[1].items():
+        assert np.array_equal(now[name], values), name

@@ -281,8 +281,8 @@ def test_a_checkpoint_dir_that_cannot_be_made_leaves_the_run_without_checkpoints
 def test_the_scene_save_benchmark_times_both_formats(work, tmp_path):
     # bench/yade/scene_save_cost.py on the module's layer, so that bench/README.md's command keeps working
     script = Path(__file__).resolve().parents[2] / "bench" / "yade" / "scene_save_cost.py"
-    proc = subprocess.run(["yade", "-n", "-j", "1", "-x", str(script), str(work / "layer.yade.gz"), str(tmp_path / "ss")],
-                          env=child_env(), capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
+    argv = ["yade", "-n", "-j", "1", "-x", str(script), str(work / "layer.yade.gz"), str(tmp_path / "ss")]
+    proc = subprocess.run(argv, env=child_env(), capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
     rows = [json.loads(ln.split(" ", 1)[1]) for ln in proc.stdout.splitlines() if ln.startswith("SCENE_SAVE ")]
     assert proc.returncode == 0 and len(rows) == 4, proc.stderr[-2000:]
     assert {r["format"] for r in rows} == {"yade.gz", "yade"} and all(r["save_s"] > 0 and r["bytes"] > 0 for r in rows)

@@ -37,6 +37,8 @@ EXIT_STOPPED = 75
 
 # wall time between two checkpoints of a running case (simulations/TRIAXIAL.md, "Checkpoints")
 CHECKPOINT_INTERVAL_S = 300.0
+# the most of a run's wall time its checkpoints may take: a slow save stretches the interval
+CHECKPOINT_MAX_SHARE = 0.025
 
 
 def request_stop(output_dir: Path) -> None:
@@ -47,7 +49,8 @@ def request_stop(output_dir: Path) -> None:
 
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
               output_dir: Path, threads: int = 1, checkpoint_dir: Path | None = None,
-              checkpoint_interval_s: float = CHECKPOINT_INTERVAL_S) -> Path:
+              checkpoint_interval_s: float = CHECKPOINT_INTERVAL_S,
+              checkpoint_max_share: float = CHECKPOINT_MAX_SHARE) -> Path:
     """Write the child's job file into ``output_dir`` and return its path.
 
     It carries every parameter of the kind's model, validated (a dict is validated here, so
@@ -55,7 +58,8 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     the child needs: the key of the specimen the case starts from and the parameters it
     depends on. The scripts read nothing else that can change a figure and hold no defaults.
 
-    checkpoint_dir (None: no checkpoints) and checkpoint_interval_s
+    checkpoint_dir (None: no checkpoints), checkpoint_interval_s and checkpoint_max_share (a save
+    taking longer than that share of the interval stretches it: 1 for no bound)
     are where and how often (wall time) a run saves its state to resume from; the kind's
     physics_version goes along so a checkpoint of another physics is never resumed. Both are
     execution settings, not parameters: writing a checkpoint does not move a figure
@@ -69,9 +73,12 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
            "specimen_key": kind.specimen_key(model), "specimen_fields": list(kind.specimen_fields),
            "threads": int(threads),  # command()'s -j: the child checks the two agree
            "checkpoint_dir": "" if checkpoint_dir is None else str(checkpoint_dir),
-           "checkpoint_interval_s": float(checkpoint_interval_s), "physics_version": kind.physics_version}
+           "checkpoint_interval_s": float(checkpoint_interval_s), "checkpoint_max_share": float(checkpoint_max_share),
+           "physics_version": kind.physics_version}
     if not job["checkpoint_interval_s"] > 0:
         raise ValueError(f"checkpoint_interval_s must be > 0, not {checkpoint_interval_s!r}")
+    if not 0 < job["checkpoint_max_share"] <= 1:
+        raise ValueError(f"checkpoint_max_share must be in (0, 1], not {checkpoint_max_share!r}")
     output_dir.mkdir(parents=True, exist_ok=True)
     path = output_dir / JOB_FILE
     path.write_text(json.dumps(job, indent=1))

@@ -45,7 +45,7 @@ contacts = O.interactions.countReal()
 
 
 class Job:   # what Checkpoints reads of a job
-    checkpoint_dir, checkpoint_interval_s = out, 1.0
+    checkpoint_dir, checkpoint_interval_s, checkpoint_max_share = out, 1.0, 1.0
     specimen_key, params, physics_version, threads = "bench", {"n_particles": n}, 0, O.numThreads
 
 

@@ -55,7 +55,8 @@ class Case:
         if ck is not None:
             shutil.rmtree(ck, ignore_errors=True)
         return write_job(kind=KIND, params=self.params, mode=mode, specimen_path=self.work / "layer.yade.gz",
-                         output_dir=out, checkpoint_dir=ck, checkpoint_interval_s=interval or 1.0)
+                         output_dir=out, checkpoint_dir=ck, checkpoint_interval_s=interval or 1.0,
+                         checkpoint_max_share=1.0)
 
     def run(self, job: Path, kill_at: float | None = None) -> dict | None:
         proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.DEVNULL,

@@ -116,6 +116,8 @@ def main():
             return 0
         start_impact()
         checkpoint(ck, layer, "release")
+    if resumed_from:
+        job.progress.note(resumed_from=resumed_from)
 
     def between():
         if ck.due():

@@ -47,13 +47,15 @@ def identity(job, kind):
 
 
 class Checkpoints:
-    """The checkpoints of one job: `due()` every checkpoint_interval_s of wall time,
+    """The checkpoints of one job: `due()` every checkpoint_interval_s of wall time (longer
+    when saves are slow, so that they take at most checkpoint_max_share of the run),
     `save(state, arrays)`, `latest()` the newest valid one. Disabled (saves nothing, finds
     nothing) when the job's checkpoint_dir is "" or cannot be written."""
 
     def __init__(self, job, kind):
         self.dir = job.checkpoint_dir
         self.interval = job.checkpoint_interval_s
+        self.max_share = job.checkpoint_max_share
         self.identity = identity(job, kind)
         out = getattr(job, "out", None)
         self.stop_file = os.path.join(out, yj.STOP_REQUEST) if out else None
@@ -71,7 +73,12 @@ class Checkpoints:
         return bool(self.stop_file) and os.path.exists(self.stop_file)
 
     def due(self):
-        return bool(self.dir) and (time.time() - self.last >= self.interval or self.stop_requested())
+        """A checkpoint is due every checkpoint_interval_s of wall time, or the last save's time
+        over checkpoint_max_share when that is longer, or at once on a stop request."""
+        if not self.dir:
+            return False
+        interval = max(self.interval, self.save_wall_s[-1] / self.max_share if self.save_wall_s else 0.0)
+        return time.time() - self.last >= interval or self.stop_requested()
 
     def save(self, state, arrays):
         """The scene and the case's state into a new folder named by the iteration, the

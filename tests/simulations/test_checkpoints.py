@@ -32,7 +32,8 @@ SMALL = {**make.TRIAXIAL, "shear_renewal_steps": 200}
 
 def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval: float = 0.05) -> Path:
     return write_job(kind=KIND, params=params, mode=mode, specimen_path=work / "specimen.yade.gz",
-                     output_dir=work / name, checkpoint_dir=work / "ck", checkpoint_interval_s=interval)
+                     output_dir=work / name, checkpoint_dir=work / "ck", checkpoint_interval_s=interval,
+                     checkpoint_max_share=1.0)  # as often as asked, whatever a save costs
 
 
 def _newest_fraction(ck: Path) -> float:
@@ -101,6 +102,16 @@ def test_writing_checkpoints_does_not_move_the_golden_figures(tmp_path):
     for name, values in stored["arrays"].items():
         assert np.array_equal(now[name], values), name
     assert not (tmp_path / "ck").exists()   # removed once the result is written
+
+
+def test_checkpoints_take_at_most_their_share_of_the_run(work, uninterrupted):
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = write_job(kind=KIND, params=SMALL, mode="run", specimen_path=work / "specimen.yade.gz",
+                    output_dir=work / "share", checkpoint_dir=work / "ck", checkpoint_interval_s=0.01,
+                    checkpoint_max_share=1e-4)   # the next one due 10,000 saves' time later
+    result = run(job)
+    assert result["checkpoints"]["written"] == 1   # the start of the shear's only
+    assert uninterrupted[0]["checkpoints"]["written"] > 3   # the same run, every pause
 
 
 def test_a_run_killed_at_60_percent_resumes_and_ends_as_the_uninterrupted_one(work, uninterrupted):

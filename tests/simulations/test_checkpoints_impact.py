@@ -41,7 +41,7 @@ ROUND_OFF = 1e-14   # of the array's largest |value|: their last bits (IMPACT.md
 def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval: float | None = 0.05) -> Path:
     return write_job(kind=KIND, params=params, mode=mode, specimen_path=work / "layer.yade.gz",
                      output_dir=work / name, checkpoint_dir=None if interval is None else work / "ck",
-                     checkpoint_interval_s=interval or 1.0)
+                     checkpoint_interval_s=interval or 1.0, checkpoint_max_share=1.0)  # as often as asked
 
 
 def _newest_fraction(ck: Path) -> float:

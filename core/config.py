@@ -44,6 +44,9 @@ class Settings(BaseSettings):
     checkpoint_interval_s: float = Field(300.0, gt=0, description=(
         "Wall time between two checkpoints of a running case, the state a next attempt resumes from "
         "after a stop, a crash or a time limit (simulations/TRIAXIAL.md, \"Checkpoints\")."))
+    checkpoint_max_share: float = Field(0.025, gt=0, le=1, description=(
+        "The most of a case's wall time its checkpoints may take: a save that takes longer than this share "
+        "of checkpoint_interval_s stretches the interval (1: no bound)."))
     max_stalled_attempts: int = Field(2, ge=1, description=(
         "A case whose attempts hit case_time_limit_s this many times without a checkpoint beyond the one "
         "they started from fails."))

@@ -64,7 +64,8 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
     kind = get_kind(kind_name)
     threads = child_threads(settings, mode)
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir, threads=threads,
-                    checkpoint_dir=checkpoints, checkpoint_interval_s=settings.checkpoint_interval_s)
+                    checkpoint_dir=checkpoints, checkpoint_interval_s=settings.checkpoint_interval_s,
+                    checkpoint_max_share=settings.checkpoint_max_share)
     argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
     return run_child([*isolation_prefix(), *argv], env=child_env(threads, settings.yade_allocator),
                      log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick,

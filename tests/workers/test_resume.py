@@ -1,0 +1,185 @@
+"""Resumable cases (issue 29), against real workers and YADE: a case whose worker is SIGKILLed at
+about 60 % resumes in its next attempt from its checkpoint and ends as an uninterrupted run of it
+does (simulations/TRIAXIAL.md, "Checkpoints", says how close); a damaged checkpoint is skipped; a case
+stopped at the time limit goes on from its checkpoint in a new attempt, and its checkpoints go once it
+is done."""
+
+from __future__ import annotations
+
+import signal
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tests.goldens import make
+from tests.stack import Stack, wait_for
+from tests.workers.test_execution import running_case, submit, yade_children
+
+# a case whose shear runs about a minute on one core (long beside a YADE child's start, which a
+# resumed case pays twice), with a checkpoint every second of wall time (at the pause before each
+# contact renewal, every 200 steps); to a moderate strain, where the box still holds the grains (at
+# 0.5 a 300-grain specimen's grains can leave by its corners)
+CASE = {"n_particles": 1000, "axial_strain_max": 0.15, "shear_renewal_steps": 200}
+FAST_CHECKPOINTS = {"GRAINLAB_CHECKPOINT_INTERVAL_S": "1", "GRAINLAB_CHECKPOINT_MAX_SHARE": "1"}
+# the goldens' layer made 3 x 3 m and a 1 s impact (the projectile rebounds and lands again, and is
+# not at rest before its end: some 30 s on one core), its contacts made again every 20 steps: the
+# pauses where an impact checkpoints (without renewals it checkpoints at its release only)
+IMPACT = {**make.IMPACT, "layer_size_m": [3.0, 3.0, 0.9], "duration_s": 1.0, "impact_renewal_steps": 20}
+
+
+def case_of(stack: Stack, case_id: int) -> dict:
+    with stack.client() as c:
+        return c.get(f"/api/cases/{case_id}").json()
+
+
+def checkpointed_at(stack: Stack, case_id: int, fraction: float) -> dict | None:
+    """The running attempt once its newest checkpoint is at ``fraction`` of the case or beyond."""
+    attempts = case_of(stack, case_id)["attempts"]
+    last = attempts[-1] if attempts else {}
+    assert last.get("outcome") in (None, "running"), f"the case ended before a checkpoint at {fraction}: {last}"
+    mark = last.get("checkpoint") or {}
+    return last if last.get("outcome") == "running" and mark.get("fraction", -1) >= fraction else None
+
+
+def compute_s(attempt: dict) -> float:
+    """Wall time an attempt computed: to its end, or to its last heartbeat when its worker was lost."""
+    end = attempt["heartbeat_at"] if attempt["outcome"] == "lost" else attempt["ended_at"]
+    return (datetime.fromisoformat(end) - datetime.fromisoformat(attempt["started_at"])).total_seconds()
+
+
+def records(stack: Stack, tmp_path: Path, case_id: int) -> xr.Dataset:
+    """A finished case's netCDF file, as a user downloads it."""
+    with stack.client() as c:
+        r = c.get(f"/api/cases/{case_id}/result.nc")
+    assert r.status_code == 200, r.text
+    path = tmp_path / f"case-{case_id}.nc"
+    path.write_bytes(r.content)
+    with xr.open_dataset(path) as ds:
+        return ds.load()
+
+
+def checkpoint_folder(stack: Stack, case_id: int) -> Path:
+    return stack.data_dir / "checkpoints" / f"case-{case_id:08d}"
+
+
+@pytest.fixture
+def stack(tmp_path, redis_url):
+    s = Stack(data_dir=tmp_path / "stack", extra_env=FAST_CHECKPOINTS).start()
+    yield s
+    s.stop_all()
+
+
+def test_a_case_whose_worker_is_killed_at_60_percent_resumes_and_ends_as_an_uninterrupted_run(stack, tmp_path):
+    study = submit(stack, CASE, name="resume")
+    case_id = study["cases"][0]["id"]
+    wait_for(lambda: checkpointed_at(stack, case_id, 0.6), 240, "a checkpoint at 60 % of the case", step=0.1)
+    stack.stop("worker", sig=signal.SIGKILL)
+    wait_for(lambda: not yade_children(stack), 10, "the orphaned YADE child gone")
+    assert any(checkpoint_folder(stack, case_id).iterdir())
+    stack.start_worker("worker2")
+    final = stack.wait_study(study["id"], timeout=300)
+    assert final["state"] == "done", str(case_of(stack, case_id)["attempts"])
+    killed, resumed = case_of(stack, case_id)["attempts"]
+    assert (killed["outcome"], resumed["outcome"]) == ("lost", "done")
+    at = resumed["resumed_from"]
+    assert at is not None and at["at"] == "shear" and at["fraction"] >= 0.5, at
+    assert not checkpoint_folder(stack, case_id).exists()   # removed once the case is done
+
+    # the same case uninterrupted: the study again with rerun, a new case from the start
+    again = submit(stack, CASE, name="resume-uninterrupted", rerun=True)
+    assert stack.wait_study(again["id"], timeout=300)["state"] == "done"
+    (whole,) = case_of(stack, again["cases"][0]["id"])["attempts"]
+    assert whole["resumed_from"] is None
+    # what the kill cost: the first attempt's work after its last checkpoint and a second start
+    ratio = (compute_s(killed) + compute_s(resumed)) / compute_s(whole)
+    assert ratio < 1.25, f"the interrupted case computed {ratio:.2f}x an uninterrupted run: " + \
+        ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole))
+    resumed_ds, whole_ds = (records(stack, tmp_path, i) for i in (case_id, again["cases"][0]["id"]))
+    # the records before the checkpoint are the first attempt's, kept in it: to the bit
+    n = int((whole_ds["time"].values < at["time"]).sum())
+    assert n > 0.5 * whole_ds["time"].size
+    for name in [*whole_ds.data_vars, *whole_ds.coords]:
+        assert np.array_equal(resumed_ds[name].values[:n], whole_ds[name].values[:n]), name
+    # after it, not to the bit: the stress controller's wall memory is not saved, and the difference
+    # grows as in any chaotic run; TRIAXIAL.md, "Checkpoints", measures how far on this case
+    a, b = case_of(stack, case_id)["summary"], case_of(stack, again["cases"][0]["id"])["summary"]
+    for name, rel in (("final_volumetric_strain", 0.05), ("final_porosity", 0.01)):
+        assert a[name] == pytest.approx(b[name], rel=rel), name
+    print(f"killed at {killed['checkpoint']['fraction']:.2f}, resumed at {at['fraction']:.2f}: "
+          f"{ratio:.2f}x the compute of an uninterrupted run ("
+          + ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole)) + ")")
+
+
+def test_an_impact_whose_worker_is_killed_after_the_release_resumes_and_ends_as_an_uninterrupted_run(stack, tmp_path):
+    study = submit(stack, IMPACT, name="impact-resume", kind="impact")
+    case_id = study["cases"][0]["id"]
+    wait_for(lambda: checkpointed_at(stack, case_id, 0.6), 300, "a checkpoint at 60 % of the impact", step=0.1)
+    stack.stop("worker", sig=signal.SIGKILL)
+    wait_for(lambda: not yade_children(stack), 10, "the orphaned YADE child gone")
+    stack.start_worker("worker2")
+    assert stack.wait_study(study["id"], timeout=300)["state"] == "done"
+    killed, resumed = case_of(stack, case_id)["attempts"]
+    at = resumed["resumed_from"]
+    assert at is not None and at["at"] == "impact" and at["fraction"] >= 0.5, at
+    again = submit(stack, IMPACT, name="impact-uninterrupted", kind="impact", rerun=True)
+    assert stack.wait_study(again["id"], timeout=300)["state"] == "done"
+    (whole,) = case_of(stack, again["cases"][0]["id"])["attempts"]
+    ratio = (compute_s(killed) + compute_s(resumed)) / compute_s(whole)
+    assert ratio < 1.25, f"the interrupted case computed {ratio:.2f}x an uninterrupted run: " + \
+        ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole))
+    resumed_ds, whole_ds = (records(stack, tmp_path, i) for i in (case_id, again["cases"][0]["id"]))
+    # to the bit, but for the last bit of the sums over every contact: the resumed run's collider
+    # holds a few wall contacts in another order (IMPACT.md, "Checkpoints")
+    for name in [*whole_ds.data_vars, *whole_ds.coords]:
+        a, b = resumed_ds[name].values, whole_ds[name].values
+        if name in ("strain_energy", "energy_balance_error"):
+            assert np.max(np.abs(a - b)) <= 1e-14 * np.max(np.abs(b)), name
+        else:
+            assert np.array_equal(a, b), name
+    print(f"impact killed at {killed['checkpoint']['fraction']:.2f}, resumed at {at['fraction']:.2f}: "
+          f"{ratio:.2f}x the compute of an uninterrupted run ("
+          + ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole)) + ")")
+
+
+def test_a_damaged_checkpoint_is_skipped_and_the_case_runs_afresh(stack):
+    study = submit(stack, CASE, name="damaged")
+    case_id = study["cases"][0]["id"]
+    wait_for(lambda: checkpointed_at(stack, case_id, 0.3), 240, "a checkpoint at 30 % of the case", step=0.1)
+    stack.stop("worker", sig=signal.SIGTERM)   # a stop: the child writes its checkpoint and exits
+    interrupted = case_of(stack, case_id)["attempts"][-1]
+    assert interrupted["outcome"] == "interrupted" and "at a checkpoint" in interrupted["reason"], interrupted
+    damaged = []
+    for scene in checkpoint_folder(stack, case_id).glob("*/scene.yade.gz"):
+        data = bytearray(scene.read_bytes())
+        data[len(data) // 2] ^= 0xFF   # one byte flipped in every checkpoint kept
+        scene.write_bytes(bytes(data))
+        damaged.append(scene.parent.name)
+    assert damaged
+    stack.start_worker("worker2")
+    assert stack.wait_study(study["id"], timeout=300)["state"] == "done"
+    case = case_of(stack, case_id)
+    assert case["attempts"][-1]["resumed_from"] is None   # from the start, nothing damaged loaded
+    skipped = [w for w in case["summary"]["warnings"] if "skipped" in w]
+    assert len(skipped) == len(damaged) and all("does not match its checksum" in w for w in skipped), skipped
+
+
+def test_a_case_stopped_at_the_time_limit_goes_on_from_its_checkpoint(stack):
+    # its specimen prepared first, by a worker without the limit: a preparation has no checkpoints
+    study = submit(stack, {**CASE, "n_particles": 600, "axial_strain_max": 0.3}, name="time-limit")
+    case_id = study["cases"][0]["id"]
+    wait_for(lambda: running_case(stack, study["id"]), 240, "the case running")
+    stack.stop("worker", sig=signal.SIGTERM)
+    stack.start_worker("limited", GRAINLAB_CASE_TIME_LIMIT_S="10")
+    final = stack.wait_study(study["id"], timeout=400)
+    case = case_of(stack, case_id)
+    assert final["state"] == "done", case
+    outcomes = [a["outcome"] for a in case["attempts"]]
+    assert outcomes[0] == "interrupted" and outcomes[-1] == "done", outcomes
+    assert set(outcomes[1:-1]) == {"timed_out"} and len(outcomes) >= 3, outcomes
+    for before, after in zip(case["attempts"], case["attempts"][1:]):
+        assert after["resumed_from"]["iteration"] == before["checkpoint"]["iteration"], (before, after)
+    assert all("at a checkpoint" in a["reason"] for a in case["attempts"][1:-1]), case["attempts"]
+    assert not checkpoint_folder(stack, case_id).exists()

@@ -33,11 +33,11 @@ class Bench:
 
 
 (bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order_probe, bench_overhead,
- bench_pages, bench_profile, bench_renewal, bench_repeat, bench_scaling, bench_sharing, bench_threads,
- table2_estimate) = map(Bench, (
+ bench_pages, bench_profile, bench_renewal, bench_repeat, bench_resume, bench_scaling, bench_sharing,
+ bench_threads, table2_estimate) = map(Bench, (
     "bench_api_load", "bench_bookkeeping", "bench_deposition", "bench_instructions", "bench_order_probe",
-    "bench_overhead", "bench_pages", "bench_profile", "bench_renewal", "bench_repeat", "bench_scaling",
-    "bench_sharing", "bench_threads", "table2_estimate"))
+    "bench_overhead", "bench_pages", "bench_profile", "bench_renewal", "bench_repeat", "bench_resume",
+    "bench_scaling", "bench_sharing", "bench_threads", "table2_estimate"))
 
 pytestmark = pytest.mark.slow
 
@@ -259,3 +259,12 @@ def test_instructions_bench_counts_each_engines_work_per_contact(tmp_path):
     # a contact takes some hundreds to thousands of instructions (geometry, law), not a handful
     assert 100 < work["contact_loop_Ir_per_contact"] < 100_000
     assert row["contact_loop_ns_per_instruction"] > 0 and row["native"]["steps"] > 0
+
+
+def test_resume_bench_compares_resumed_and_renewed_runs_with_the_uninterrupted_one(tmp_path):
+    record = bench_resume.main(["--particles", "200", "--strain", "0.02", "--kills", "0.6", "--renewals", "201",
+                                "--work", str(tmp_path / "work")])
+    resumed, renewed = record["rows"]
+    assert resumed["run"].startswith("resumed from 0.") and renewed["run"] == "renewed every 201"
+    # each row: relative differences from the uninterrupted run, which a porosity shows small
+    assert all(abs(row["final_porosity"]) < 0.05 for row in record["rows"])

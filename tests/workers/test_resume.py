@@ -104,9 +104,11 @@ def test_a_case_whose_worker_is_killed_at_60_percent_resumes_and_ends_as_an_unin
     for name in [*whole_ds.data_vars, *whole_ds.coords]:
         assert np.array_equal(resumed_ds[name].values[:n], whole_ds[name].values[:n]), name
     # after it, not to the bit: the stress controller's wall memory is not saved, and the difference
-    # grows as in any chaotic run; TRIAXIAL.md, "Checkpoints", measures how far on this case
+    # grows as in any chaotic run. TRIAXIAL.md, "Checkpoints": on a case like this one resumed runs
+    # ended within 4.7 % (volumetric strain) and 0.54 % (porosity) of the uninterrupted run, as far
+    # as valid runs that differ only in where their contacts are renewed are from each other
     a, b = case_of(stack, case_id)["summary"], case_of(stack, again["cases"][0]["id"])["summary"]
-    for name, rel in (("final_volumetric_strain", 0.05), ("final_porosity", 0.01)):
+    for name, rel in (("final_volumetric_strain", 0.1), ("final_porosity", 0.01)):
         assert a[name] == pytest.approx(b[name], rel=rel), name
     print(f"killed at {killed['checkpoint']['fraction']:.2f}, resumed at {at['fraction']:.2f}: "
           f"{ratio:.2f}x the compute of an uninterrupted run ("

@@ -1,6 +1,6 @@
 """Stops that lose nothing (issue 29), against real workers: a SIGTERM to a worker, or `bin/stack
-down`, interrupts the running case, requeues it at once and counts nothing against it; the next
-worker runs it to the end."""
+down`, has the running case write a checkpoint and stop, requeues it at once and counts nothing
+against it; the next worker resumes it from there to the end."""
 
 from __future__ import annotations
 
@@ -20,8 +20,9 @@ from storage import cases as case_store
 from tests.stack import ROOT, Stack, stack_env, wait_for
 from tests.workers.test_execution import running_case, submit, yade_children
 
-# a tiny case whose shear runs some 20-40 s on one core: long enough to be stopped in the middle
-SHORT = {"n_particles": 300, "axial_strain_max": 0.5, "inertial_number": 5e-4}
+# a small case whose shear runs some 25-50 s on one core: long enough to be stopped in the middle;
+# to a strain where the box still holds its grains
+SHORT = {"n_particles": 600, "axial_strain_max": 0.3, "shear_renewal_steps": 200}
 STACK_PORT = 8745  # bin/stack's API: a fixed port, as `make up` has
 
 
@@ -60,12 +61,16 @@ def test_sigterm_to_a_worker_interrupts_its_case_and_the_next_worker_completes_i
             assert c.get(f"/api/studies/{study['id']}").json()["state"] in ("queued", "running")
         assert queued["state"] == "queued" and "interrupted" in queued["reason"], queued
         assert [a["outcome"] for a in queued["attempts"]] == ["interrupted"]
-        assert queued["attempts"][0]["ended_at"] and "stop" in queued["attempts"][0]["reason"]
+        stopped = queued["attempts"][0]
+        assert stopped["ended_at"] and "stop" in stopped["reason"] and "at a checkpoint" in stopped["reason"]
+        assert queued["progress"] == stopped["checkpoint"]["fraction"] > 0   # where it will resume
 
         stack.start_worker("worker2")  # the message went back to the queue: nothing re-sends it
         final = stack.wait_study(study["id"], timeout=300)
         assert final["state"] == "done", final
-        assert [a["outcome"] for a in attempts(stack, case["id"])] == ["interrupted", "done"]
+        first, second = attempts(stack, case["id"])
+        assert (first["outcome"], second["outcome"]) == ("interrupted", "done")
+        assert second["resumed_from"]["iteration"] == first["checkpoint"]["iteration"], (first, second)
         assert infra_failures(stack.data_dir, case["id"]) == 0
         assert stopped_s < 15, f"the worker took {stopped_s:.1f} s to stop"
     finally:
@@ -124,7 +129,8 @@ def test_stack_down_during_a_study_then_up_loses_nothing(tmp_path, redis_url):
             up = bin_stack("up", env, home)
             assert up.returncode == 0, up.stdout + up.stderr
         final = stack.wait_study(study["id"], timeout=600)
-        outcomes = [a["outcome"] for x in study["cases"] for a in attempts(stack, x["id"])]
+        every = [attempts(stack, x["id"]) for x in study["cases"]]
+        outcomes = [a["outcome"] for tries in every for a in tries]
         # the CLI's table counts each case's attempts and says which were interrupted
         status = subprocess.run([sys.executable, "-m", "client.cli", "--url", stack.url, "status", str(study["id"])],
                                 cwd=ROOT, capture_output=True, text=True, timeout=60)
@@ -133,7 +139,15 @@ def test_stack_down_during_a_study_then_up_loses_nothing(tmp_path, redis_url):
     assert final["state"] == "done" and final["counts"] == {"done": 3}, final
     assert "lost" not in outcomes and "failed" not in outcomes, outcomes
     assert outcomes.count("interrupted") >= 2 and outcomes.count("done") == 3, outcomes
+    # the next attempt resumed where a stopped one wrote its checkpoint; one stopped before its first
+    # (its child still starting) left none, and the next started from the beginning
+    pairs = [(before, after) for tries in every for before, after in zip(tries, tries[1:])]
+    for before, after in pairs:
+        mark = (before["checkpoint"] or {}).get("iteration")
+        assert (after["resumed_from"] or {}).get("iteration") == mark, (before, after)
+    assert any(after["resumed_from"] for _, after in pairs), pairs
     assert all(infra_failures(data, x["id"]) == 0 for x in study["cases"])
     assert max(downs) < 30, downs
-    assert "ATTEMPTS" in status.stdout and " interrupted)" in status.stdout, status.stdout
+    assert "ATTEMPTS" in status.stdout and " interrupted, " in status.stdout and " resumed)" in status.stdout, \
+        status.stdout
     print(f"bin/stack down took {', '.join(f'{s:.1f}' for s in downs)} s")

@@ -10,14 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import subprocess
-import time
+import signal
 from pathlib import Path
 
 import numpy as np
 
+from devkit.checkpoints import run_child
 from simulations import get_kind
-from simulations.runner import child_env, command, read_record, read_result, write_job
+from simulations.runner import read_record, read_result, write_job
 
 KIND = get_kind("triaxial")
 FINALS = ("peak_deviatoric_stress", "final_volumetric_strain", "final_porosity", "final_deviatoric_stress")
@@ -31,28 +31,14 @@ def job(work: Path, name: str, params: dict, mode: str = "run", checkpoints: boo
                      checkpoint_interval_s=0.05, checkpoint_max_share=1.0)
 
 
-def newest_fraction(ck: Path) -> float:
-    try:
-        for folder in sorted(ck.iterdir(), reverse=True):
-            if (folder / "manifest.json").exists():
-                return json.loads((folder / "state.json").read_text())["fraction"]
-    except (OSError, ValueError):   # a folder being written or pruned: look again
-        pass
-    return -1.0
-
-
 def run(job_path: Path, kill_at: float | None = None) -> dict | None:
     """The child to its end (its record and arrays), or SIGKILLed once it checkpointed at kill_at."""
-    proc = subprocess.Popen(command(kind=KIND, job_path=job_path), env=child_env(), stdin=subprocess.DEVNULL,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    code, err = run_child(KIND, job_path, kill_at)
     if kill_at is not None:
-        while proc.poll() is None and newest_fraction(job_path.parent.parent / "ck") < kill_at:
-            time.sleep(0.01)
-        proc.kill()
-        proc.communicate()
+        if code != -signal.SIGKILL:
+            raise RuntimeError(f"the child ended before {kill_at}: {err[-2000:]}")
         return None
-    err = proc.communicate()[1]
-    if proc.returncode != 0:
+    if code != 0:
         raise RuntimeError(err[-2000:])
     mode = json.loads(job_path.read_text())["mode"]
     if mode == "prepare":

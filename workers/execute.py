@@ -102,7 +102,8 @@ def _status(progress: dict[str, Any] | None, started: float) -> tuple[float, dic
         return 0.0, {}
     fraction = float(progress.get("fraction", 0.0))
     elapsed = time.monotonic() - started
-    status = {k: progress[k] for k in ("iteration", "time", "phase", "resumed_from", "checkpoint") if k in progress}
+    status = {k: progress[k] for k in ("iteration", "time", "phase", "resumed_from", "checkpoint")
+              if progress.get(k) is not None}
     # a resumed attempt's pace counts from where it resumed
     done = fraction - float((progress.get("resumed_from") or {}).get("fraction") or 0.0)
     if done > 0.01:

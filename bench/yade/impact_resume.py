@@ -16,32 +16,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import signal
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 
+from devkit.checkpoints import run_child
 from simulations import get_kind
-from simulations.runner import child_env, command, write_job
+from simulations.runner import write_job
 
 KIND = get_kind("impact")
 SUMMARY = ("max_projectile_force", "max_bottom_force_increase", "final_penetration",
            "max_abs_energy_balance_error", "impact_iterations", "contacts_opened", "layer_particle_count")
-
-
-def newest_fraction(ck: Path) -> float:
-    """The case's fraction at the newest whole checkpoint in ck (-1 if none)."""
-    try:
-        for c in sorted(ck.iterdir(), reverse=True):
-            if (c / "manifest.json").exists():
-                return json.loads((c / "state.json").read_text())["fraction"]
-    except (OSError, ValueError):   # the child is writing or pruning a folder: look again
-        pass
-    return -1.0
 
 
 class Case:
@@ -59,20 +47,12 @@ class Case:
                          checkpoint_max_share=1.0)
 
     def run(self, job: Path, kill_at: float | None = None) -> dict | None:
-        proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.DEVNULL,
-                                stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+        code, err = run_child(KIND, job, kill_at)
         if kill_at is not None:
-            ck = Path(json.loads(job.read_text())["checkpoint_dir"])
-            while proc.poll() is None and newest_fraction(ck) < kill_at:
-                time.sleep(0.005)
-            if proc.poll() is None:   # else it ended first: said below
-                os.kill(proc.pid, signal.SIGKILL)
-        err = proc.communicate()[1]
-        if kill_at is not None:
-            if proc.returncode != -signal.SIGKILL:
+            if code != -signal.SIGKILL:
                 raise RuntimeError(f"the child ended before {kill_at}: {err[-2000:]}")
             return None
-        if proc.returncode != 0:
+        if code != 0:
             raise RuntimeError(err[-2000:])
         name = "specimen.json" if json.loads(job.read_text())["mode"] == "prepare" else "result.json"
         return json.loads((job.parent / name).read_text())

@@ -123,10 +123,10 @@ class Progress:
         self.noted = {}
 
     def note(self, **fields):
-        """Fields every later line carries; a line with them goes out at once."""
+        """Fields every later line carries; a line with them goes out at once (before the
+        first progress line its phase is null)."""
         self.noted.update(fields)
-        if self.phase is not None:
-            self.emit(self.last, self.phase)
+        self.emit(self.last, self.phase)
 
     def emit(self, fraction, phase, **extra):
         fraction = float(min(1.0, max(self.last, fraction)))

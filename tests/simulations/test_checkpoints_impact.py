@@ -11,19 +11,18 @@ folder that cannot be made leaves the run without checkpoints and its figures un
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from devkit.checkpoints import newest_fraction, run_child, stop_once_checkpointed
 from simulations import get_kind
-from simulations.runner import EXIT_STOPPED, child_env, command, request_stop, write_job
+from simulations.runner import EXIT_STOPPED, child_env, write_job
 from tests.goldens import make
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
@@ -44,33 +43,14 @@ def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval
                      checkpoint_interval_s=interval or 1.0, checkpoint_max_share=1.0)  # as often as asked
 
 
-def _newest_fraction(ck: Path) -> float:
-    """The case's fraction at the newest whole checkpoint in ck (-1 if none)."""
-    try:
-        for c in sorted(ck.iterdir(), reverse=True):
-            if (c / "manifest.json").exists():
-                return json.loads((c / "state.json").read_text())["fraction"]
-    except (OSError, ValueError):   # the child is writing or pruning a folder: look again
-        pass
-    return -1.0
-
-
 def run(job: Path, kill_at: float | None = None) -> dict | None:
     """The child run to its end (its result.json), or SIGKILLed as soon as it has written a
     checkpoint at kill_at of the case or beyond."""
-    proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
+    code, err = run_child(KIND, job, kill_at, timeout_s=300)
     if kill_at is not None:
-        ck = Path(json.loads(job.read_text())["checkpoint_dir"])
-        while proc.poll() is None and _newest_fraction(ck) < kill_at:
-            time.sleep(0.005)
-        if proc.poll() is None:   # else it ended first: said below
-            os.kill(proc.pid, signal.SIGKILL)
-    err = proc.communicate(timeout=300)[1]
-    if kill_at is not None:
-        assert proc.returncode == -signal.SIGKILL, f"the child ended before {kill_at}: {err[-2000:]}"
+        assert code == -signal.SIGKILL, f"the child ended before {kill_at}: {err[-2000:]}"
         return None
-    assert proc.returncode == 0, err[-2000:]
+    assert code == 0, err[-2000:]
     record = "specimen.json" if json.loads(job.read_text())["mode"] == "prepare" else "result.json"
     return json.loads((job.parent / record).read_text())
 
@@ -194,16 +174,11 @@ def test_a_stop_request_makes_the_child_checkpoint_and_exit_then_a_rerun_resumes
     full, full_arrays = uninterrupted
     shutil.rmtree(work / "ck", ignore_errors=True)
     job = job_file(work, "stopped", SMALL, interval=3600.0)   # no checkpoint falls due by itself
-    proc = subprocess.Popen(command(kind=KIND, job_path=job), env=child_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, stdin=subprocess.DEVNULL)
-    while proc.poll() is None and _newest_fraction(work / "ck") < 0.0:   # released
-        time.sleep(0.005)
-    request_stop(job.parent)
-    out, err = proc.communicate(timeout=300)
-    assert proc.returncode == EXIT_STOPPED, err[-2000:]
+    code, out, err = stop_once_checkpointed(KIND, job)   # once released
+    assert code == EXIT_STOPPED, err[-2000:]
     assert "stopping as the service asked" in out
     assert not (job.parent / "result.json").exists()
-    assert _newest_fraction(work / "ck") > 0.0   # a checkpoint past the release
+    assert newest_fraction(work / "ck") > 0.0   # a checkpoint past the release
     (job.parent / "stop-requested").unlink()
     result = run(job)
     at = result["resumed_from"]

@@ -6,8 +6,10 @@ is done."""
 
 from __future__ import annotations
 
+import os
+import re
 import signal
-from datetime import datetime
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -44,10 +46,36 @@ def checkpointed_at(stack: Stack, case_id: int, fraction: float) -> dict | None:
     return last if last.get("outcome") == "running" and mark.get("fraction", -1) >= fraction else None
 
 
-def compute_s(attempt: dict) -> float:
-    """Wall time an attempt computed: to its end, or to its last heartbeat when its worker was lost."""
-    end = attempt["heartbeat_at"] if attempt["outcome"] == "lost" else attempt["ended_at"]
-    return (datetime.fromisoformat(end) - datetime.fromisoformat(attempt["started_at"])).total_seconds()
+class ChildCPU:
+    """The CPU seconds of each attempt's YADE child, read from /proc while it runs (its last reading):
+    what an attempt computed, whatever else loads the machine meanwhile."""
+
+    def __init__(self, stack: Stack):
+        self.pattern = re.compile(re.escape(str(stack.data_dir / "work")) + r"/case-(\d{8})-(\d{3})/")
+        self.seen: dict[tuple[int, int], float] = {}
+        self.tick = os.sysconf("SC_CLK_TCK")
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+        self.thread.start()
+
+    def _watch(self) -> None:
+        while not self.done.wait(0.05):
+            for proc in Path("/proc").iterdir():
+                try:
+                    found = self.pattern.search((proc / "cmdline").read_bytes().decode(errors="replace"))
+                    if found and b"yade" in (proc / "cmdline").read_bytes():
+                        fields = (proc / "stat").read_text().rsplit(")", 1)[1].split()
+                        cpu = (int(fields[11]) + int(fields[12])) / self.tick   # utime + stime
+                        self.seen[(int(found[1]), int(found[2]))] = cpu
+                except (OSError, IndexError, ValueError):
+                    continue
+
+    def of(self, case_id: int, attempt: dict) -> float:
+        return self.seen[(case_id, attempt["number"])]
+
+    def stop(self) -> None:
+        self.done.set()
+        self.thread.join(timeout=5)
 
 
 def records(stack: Stack, tmp_path: Path, case_id: int) -> xr.Dataset:
@@ -73,6 +101,7 @@ def stack(tmp_path, redis_url):
 
 
 def test_a_case_whose_worker_is_killed_at_60_percent_resumes_and_ends_as_an_uninterrupted_run(stack, tmp_path):
+    cpu = ChildCPU(stack)
     study = submit(stack, CASE, name="resume")
     case_id = study["cases"][0]["id"]
     wait_for(lambda: checkpointed_at(stack, case_id, 0.6), 240, "a checkpoint at 60 % of the case", step=0.1)
@@ -93,10 +122,11 @@ def test_a_case_whose_worker_is_killed_at_60_percent_resumes_and_ends_as_an_unin
     assert stack.wait_study(again["id"], timeout=300)["state"] == "done"
     (whole,) = case_of(stack, again["cases"][0]["id"])["attempts"]
     assert whole["resumed_from"] is None
+    cpu.stop()
     # what the kill cost: the first attempt's work after its last checkpoint and a second start
-    ratio = (compute_s(killed) + compute_s(resumed)) / compute_s(whole)
-    assert ratio < 1.25, f"the interrupted case computed {ratio:.2f}x an uninterrupted run: " + \
-        ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole))
+    spent = [cpu.of(case_id, killed), cpu.of(case_id, resumed), cpu.of(again["cases"][0]["id"], whole)]
+    ratio = (spent[0] + spent[1]) / spent[2]
+    assert ratio < 1.25, f"the interrupted case computed {ratio:.2f}x an uninterrupted run: {spent} s of CPU"
     resumed_ds, whole_ds = (records(stack, tmp_path, i) for i in (case_id, again["cases"][0]["id"]))
     # the records before the checkpoint are the first attempt's, kept in it: to the bit
     n = int((whole_ds["time"].values < at["time"]).sum())
@@ -111,11 +141,11 @@ def test_a_case_whose_worker_is_killed_at_60_percent_resumes_and_ends_as_an_unin
     for name, rel in (("final_volumetric_strain", 0.1), ("final_porosity", 0.01)):
         assert a[name] == pytest.approx(b[name], rel=rel), name
     print(f"killed at {killed['checkpoint']['fraction']:.2f}, resumed at {at['fraction']:.2f}: "
-          f"{ratio:.2f}x the compute of an uninterrupted run ("
-          + ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole)) + ")")
+          f"{ratio:.2f}x the compute of an uninterrupted run ({spent} s of CPU)")
 
 
 def test_an_impact_whose_worker_is_killed_after_the_release_resumes_and_ends_as_an_uninterrupted_run(stack, tmp_path):
+    cpu = ChildCPU(stack)
     study = submit(stack, IMPACT, name="impact-resume", kind="impact")
     case_id = study["cases"][0]["id"]
     wait_for(lambda: checkpointed_at(stack, case_id, 0.6), 300, "a checkpoint at 60 % of the impact", step=0.1)
@@ -129,9 +159,10 @@ def test_an_impact_whose_worker_is_killed_after_the_release_resumes_and_ends_as_
     again = submit(stack, IMPACT, name="impact-uninterrupted", kind="impact", rerun=True)
     assert stack.wait_study(again["id"], timeout=300)["state"] == "done"
     (whole,) = case_of(stack, again["cases"][0]["id"])["attempts"]
-    ratio = (compute_s(killed) + compute_s(resumed)) / compute_s(whole)
-    assert ratio < 1.25, f"the interrupted case computed {ratio:.2f}x an uninterrupted run: " + \
-        ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole))
+    cpu.stop()
+    spent = [cpu.of(case_id, killed), cpu.of(case_id, resumed), cpu.of(again["cases"][0]["id"], whole)]
+    ratio = (spent[0] + spent[1]) / spent[2]
+    assert ratio < 1.25, f"the interrupted case computed {ratio:.2f}x an uninterrupted run: {spent} s of CPU"
     resumed_ds, whole_ds = (records(stack, tmp_path, i) for i in (case_id, again["cases"][0]["id"]))
     # to the bit, but for the last bit of the sums over every contact: the resumed run's collider
     # holds a few wall contacts in another order (IMPACT.md, "Checkpoints")
@@ -142,8 +173,7 @@ def test_an_impact_whose_worker_is_killed_after_the_release_resumes_and_ends_as_
         else:
             assert np.array_equal(a, b), name
     print(f"impact killed at {killed['checkpoint']['fraction']:.2f}, resumed at {at['fraction']:.2f}: "
-          f"{ratio:.2f}x the compute of an uninterrupted run ("
-          + ", ".join(f"{compute_s(a):.1f} s" for a in (killed, resumed, whole)) + ")")
+          f"{ratio:.2f}x the compute of an uninterrupted run ({spent} s of CPU)")
 
 
 def test_a_damaged_checkpoint_is_skipped_and_the_case_runs_afresh(stack):

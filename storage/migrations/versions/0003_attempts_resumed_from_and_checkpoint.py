@@ -21,7 +21,8 @@ COLUMNS = ("resumed_from", "checkpoint")
 
 def upgrade() -> None:
     # a database made by create_all before schema migrations, by code that had the columns, has them
-    have = set() if context.is_offline_mode() else {c["name"] for c in sa.inspect(op.get_bind()).get_columns("attempts")}
+    have = set() if context.is_offline_mode() else {
+        c["name"] for c in sa.inspect(op.get_bind()).get_columns("attempts")}
     with op.batch_alter_table("attempts", schema=None) as batch_op:
         for name in COLUMNS:
             if name not in have:

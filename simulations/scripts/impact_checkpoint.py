@@ -102,11 +102,6 @@ def resume(folder, state, arrays):
     # the records as lists of Python numbers again, as record() appends them
     R.rec = {k: [float(x) for x in arrays[k]] for k in arrays if k not in (ORDER_HIGH, ORDER_LOW)}
     R.wall0 = time.time() - state["impact_wall_s"]
-    job.will_prepare = state["will_prepare"]
-    job.prep_span, job.run_span = None, tuple(state["run_span"])
-    job.progress.last = state["progress"]
-    for w in state["warnings"]:
-        if w not in yj.WARNINGS:
-            yj.WARNINGS.append(w)
+    yk.restore_frame(job, state)
     return state["layer"], {"at": state["at"], "iteration": state["iteration"], "time": state["time"],
                             "fraction": state["fraction"]}

@@ -427,12 +427,7 @@ def resume(folder, state, arrays):
         setattr(S, k, state[k])
     S.rec = {k: [float(x) for x in arrays[k]] for k in arrays}
     S.t_shear0 = time.time() - state["shear_wall_s"]
-    job.will_prepare = state["will_prepare"]
-    job.prep_span, job.run_span = None, tuple(state["run_span"])
-    job.progress.last = state["progress"]
-    for w in state["warnings"]:
-        if w not in yj.WARNINGS:
-            yj.WARNINGS.append(w)
+    yk.restore_frame(job, state)
     if not S.first_record_pending:
         # the controller's wall stiffnesses are not saved (start_shear): computed at every
         # step until the next tick instead of 0 for up to stiffnessUpdateInterval steps

@@ -46,6 +46,17 @@ def identity(job, kind):
             "threads": job.threads}
 
 
+def restore_frame(job, state):
+    """The job's frame as a checkpoint's state saved it: where the run sits on the progress bar
+    (its span and place) and the warnings it had given."""
+    job.will_prepare = state["will_prepare"]
+    job.prep_span, job.run_span = None, tuple(state["run_span"])
+    job.progress.last = state["progress"]
+    for w in state["warnings"]:
+        if w not in yj.WARNINGS:
+            yj.WARNINGS.append(w)
+
+
 class Checkpoints:
     """The checkpoints of one job: `due()` every checkpoint_interval_s of wall time (longer
     when saves are slow, so that they take at most checkpoint_max_share of the run),

@@ -70,6 +70,31 @@ class CasePublic(BaseModel):
     updated_at: datetime
 
 
+class TrialPublic(BaseModel):
+    number: int = Field(..., description="0, 1, ... in the order proposed")
+    params: dict[str, Any] = Field(..., description="the free parameters' values")
+    state: str = Field(..., description="running, done (scored), failed or cancelled")
+    misfit: float | None = Field(None, description="the weighted normalised misfit (simulations/CALIBRATION.md)")
+    parts: list[dict[str, Any]] = Field(default_factory=list, description=(
+        "per target: its confining_pressure_kpa and each matched quantity's misfit"))
+    reason: str | None = None
+    cases: list[int] = Field(default_factory=list, description="its cases, one per target")
+
+
+class CalibrationPublic(BaseModel):
+    state: str = Field(..., description="running, done, failed or cancelled")
+    method: str
+    trials: int = Field(..., description="the trial budget")
+    parallel: int | None = Field(None, description="trials in flight at once (null: the live workers' slots)")
+    proposed: int
+    counts: dict[str, int] = Field(..., description="trials by state")
+    best: TrialPublic | None = Field(None, description="the trial of least misfit so far")
+    history: list[TrialPublic] = Field(default_factory=list, description="every trial, in the order proposed")
+    importance: dict[str, float] | None = Field(None, description=(
+        "Optuna's parameter importance (PED-ANOVA) over the scored trials, once the calibration is done"))
+    reason: str | None = Field(None, description="why the calibration failed")
+
+
 class StudyPublic(BaseModel):
     id: int
     name: str
@@ -82,6 +107,9 @@ class StudyPublic(BaseModel):
     swept: list[str]
     spec: dict[str, Any]
     created_at: datetime
+    calibration: CalibrationPublic | None = Field(None, description=(
+        "A calibration's trials, best trial and misfit history (in GET /api/studies/{id} and the submit "
+        "response; null for a sweep and in the list of studies)"))
 
 
 class StudyCreated(StudyPublic):

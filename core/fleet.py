@@ -43,12 +43,16 @@ def yade_version_key(queue: str) -> str:
 class WorkerBeacon:
     name: str
     yade_version: str | None
+    slots: int = 1
 
 
-def publish(client: redis.Redis, *, queue: str, name: str, yade_version: str | None, ttl_s: float) -> None:
-    """One beat: renew this worker's beacon (expiring after ``ttl_s``) and record its YADE version."""
+def publish(client: redis.Redis, *, queue: str, name: str, yade_version: str | None, ttl_s: float,
+            slots: int = 1) -> None:
+    """One beat: renew this worker's beacon (expiring after ``ttl_s``) with the cases it runs at once
+    (``slots``), and record its YADE version."""
+    record = {"yade_version": yade_version, "slots": slots}
     with client.pipeline(transaction=False) as pipe:
-        pipe.set(worker_key(queue, name), json.dumps({"yade_version": yade_version}), px=max(1, int(ttl_s * 1000)))
+        pipe.set(worker_key(queue, name), json.dumps(record), px=max(1, int(ttl_s * 1000)))
         if yade_version:
             pipe.set(yade_version_key(queue), yade_version)
         pipe.execute()
@@ -59,14 +63,24 @@ def withdraw(client: redis.Redis, *, queue: str, name: str) -> None:
     client.delete(worker_key(queue, name))
 
 
-def _version_of(raw: bytes | None) -> str | None:
-    """The version in a beacon's record; None for a record without one (or an older worker's "alive")."""
+def _record(raw: bytes | None) -> dict:
     try:
         record = json.loads(raw) if raw else None
     except ValueError:
-        return None
-    version = record.get("yade_version") if isinstance(record, dict) else None
+        return {}
+    return record if isinstance(record, dict) else {}
+
+
+def _version_of(raw: bytes | None) -> str | None:
+    """The version in a beacon's record; None for a record without one (or an older worker's "alive")."""
+    version = _record(raw).get("yade_version")
     return version if isinstance(version, str) and version else None
+
+
+def _slots_of(raw: bytes | None) -> int:
+    """The case slots in a beacon's record; 1 for a record without them (an older worker's)."""
+    slots = _record(raw).get("slots")
+    return slots if isinstance(slots, int) and slots >= 1 else 1
 
 
 def live_workers(client: redis.Redis, queue: str) -> list[WorkerBeacon]:
@@ -74,9 +88,19 @@ def live_workers(client: redis.Redis, queue: str) -> list[WorkerBeacon]:
     prefix = worker_key(queue, "")
     keys = sorted(client.scan_iter(f"{prefix}*", count=100))
     values = client.mget(keys) if keys else []
-    beacons = [WorkerBeacon(key.decode()[len(prefix):], _version_of(value))
+    beacons = [WorkerBeacon(key.decode()[len(prefix):], _version_of(value), _slots_of(value))
                for key, value in zip(keys, values) if value is not None]  # None: expired since the scan
     return sorted(beacons, key=lambda b: b.name)
+
+
+def fleet_slots(client: redis.Redis | None = None, queue: str | None = None) -> int:
+    """Cases the live workers of ``queue`` run at once, summed (0 with none live). Raises redis.RedisError
+    when Redis does not answer."""
+    queue = queue or get_settings().queue
+    if client is None:
+        with redis.Redis.from_url(get_settings().redis_url, socket_timeout=5, socket_connect_timeout=5) as own:
+            return fleet_slots(own, queue)
+    return sum(b.slots for b in live_workers(client, queue))
 
 
 def fleet_yade_version(client: redis.Redis | None = None, queue: str | None = None) -> str | None:

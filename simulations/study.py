@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from . import KINDS, get_kind
+from . import calibration as calib
 from .base import allowed, error_detail, strict_number
 
 DEFAULT_MAX_CASES = 1000
@@ -114,6 +115,8 @@ class StudySpec(BaseModel):
     kind: str = Field(..., description=f"one of {sorted(KINDS)}")
     base: dict[str, Any] = Field(default_factory=dict, description="Parameters shared by every case.")
     sweep: Sweep | None = None
+    calibrate: calib.Calibrate | None = Field(None, description=(
+        "Instead of a sweep: free parameters, lab targets and a trial budget (simulations/CALIBRATION.md)."))
     replicates: int = Field(1, ge=1, le=100, description="Seeds per point: seed, seed+1, ...")
     rerun: bool = Field(False, strict=True, description="Run again even when an identical case has finished.")
     priority: int = Field(0, ge=0, le=9, description="Higher runs first.")
@@ -132,7 +135,18 @@ class StudySpec(BaseModel):
     def _strict_numbers(cls, value: Any, info: ValidationInfo) -> Any:
         return strict_number(value, info, cls)
 
+    @model_validator(mode="after")
+    def _sweep_or_calibrate(self) -> "StudySpec":
+        if self.calibrate is not None and self.sweep is not None:
+            raise _error("a study has a sweep or a calibrate block, not both", "calibrate_sweep", ("calibrate",))
+        if self.calibrate is not None and self.replicates > 1:
+            raise _error("a calibration runs one seed (give it in base); replicates are for sweeps",
+                         "calibrate_replicates", ("replicates",))
+        return self
+
     def swept(self) -> list[str]:
+        if self.calibrate is not None:  # a trial's cases differ by the target's pressure alone
+            return ["trial", *([calib.PRESSURE] if len(self.calibrate.target) > 1 else [])]
         names = self.sweep.swept() if self.sweep else []
         if self.replicates > 1 and "seed" not in names:
             names = [*names, "seed"]
@@ -159,8 +173,10 @@ def _points(spec: StudySpec) -> list[tuple[dict[str, Any], dict[str, tuple]]]:
 
 
 def count_cases(spec: StudySpec) -> int:
-    """Number of cases the spec expands to, without building them."""
+    """Number of cases the spec expands to (a calibration: when all its trials have run), without building them."""
     sweep = spec.sweep
+    if spec.calibrate is not None:
+        return spec.calibrate.trials * len(spec.calibrate.target)
     if sweep is None:
         n = 1
     elif sweep.grid is not None:
@@ -181,6 +197,8 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
     (``base.beta_r`` or ``sweep.grid.beta_r.1``), so errors name the field given.
     """
     kind = get_kind(spec.kind)
+    if spec.calibrate is not None:
+        return _check_calibration(spec, kind, max_cases)
     n = count_cases(spec)
     if n > max_cases:
         raise ValidationError.from_exception_data("StudySpec", [InitErrorDetails(
@@ -237,6 +255,26 @@ def expand(spec: StudySpec, *, max_cases: int = DEFAULT_MAX_CASES) -> list[BaseM
     return cases
 
 
+def _check_calibration(spec: StudySpec, kind, max_cases: int) -> list[BaseModel]:
+    """A calibration's block and base checked, and no case: its trials are proposed as it runs
+    (workers/calibration.py). The base must make valid cases at every target's pressure."""
+    errors = calib.check(spec.calibrate, kind, spec.base, max_cases=max_cases)
+    if not errors:
+        lows = {name: b.low for name, b in spec.calibrate.free.items()}
+        for raw in calib.trial_cases(spec.calibrate, spec.base, lows):
+            try:
+                kind.validate(raw)
+            except ValidationError as exc:
+                for err in exc.errors():
+                    loc = ("base", *err["loc"])
+                    errors.append(error_detail(err["type"], err["msg"].replace("{", "(").replace("}", ")"), loc,
+                                               err.get("input")))
+                break
+    if errors:
+        raise ValidationError.from_exception_data("StudySpec", errors)
+    return []
+
+
 def _point_loc(spec: StudySpec, point: int) -> tuple:
     """Where sweep point ``point`` was given: ``sweep.cases.3``, ``sweep.zip`` or ``sweep.grid``."""
     mode = spec.sweep.mode if spec.sweep else None
@@ -262,6 +300,8 @@ def field_errors(exc: Any, kind: str | None = None) -> list[dict[str, Any]]:
         name = _param_name(loc)
         if model is not None and name is not None:
             entry["allowed"] = allowed(model, name)
+        elif len(loc) >= 2 and loc[0] == "calibrate" and loc[1] in calib.Calibrate.model_fields:
+            entry["allowed"] = allowed(calib.Calibrate, str(loc[1]))
         elif loc and loc[0] in StudySpec.model_fields:
             entry["allowed"] = allowed(StudySpec, str(loc[0]))
         if entry.get("allowed"):
@@ -281,4 +321,6 @@ def _param_name(loc: list) -> str | None:
         return str(loc[2])
     if len(loc) >= 4 and loc[0] == "sweep" and loc[1] == "cases":
         return str(loc[3])
+    if len(loc) >= 3 and loc[0] == "calibrate" and loc[1] == "free":
+        return str(loc[2])
     return None

@@ -11,7 +11,7 @@ from typing import Any
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, selectinload
 
-from .models import FINISHED, Attempt, Case, Specimen, Study, utcnow
+from .models import FINISHED, Attempt, Case, Specimen, Study, Trial, utcnow
 from .studies import NotFound
 
 
@@ -124,6 +124,11 @@ def cancel(*, session: Session, study_id: int | None = None, case_id: int | None
                         .values(state="cancelled", reason="cancelled by request", updated_at=utcnow()))
     if study_id is not None:
         session.execute(update(Study).where(Study.id == study_id).values(cancel_requested=True))
+        # a calibration proposes no more trials, and those in flight end with their cases
+        session.execute(update(Study).where(Study.id == study_id, Study.calibration_state == "running")
+                        .values(calibration_state="cancelled"))
+        session.execute(update(Trial).where(Trial.study_id == study_id, Trial.state == "running")
+                        .values(state="cancelled", reason="cancelled by request", updated_at=utcnow()))
     return ids
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from typing import Any
 
-from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, String, Text
+from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, String, Text, UniqueConstraint
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 from sqlalchemy.types import TypeDecorator
 
@@ -53,8 +53,36 @@ class Study(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     dataset_key: Mapped[str | None] = mapped_column(String(64), default=None)
+    # a calibration's own state (running, done, failed, cancelled); None for a sweep, whose state is its cases'
+    calibration_state: Mapped[str | None] = mapped_column(String(16), default=None, index=True)
+    # what the calibration's optimiser last said beside its trials: parameter importance, why it failed
+    calibration_info: Mapped[dict[str, Any] | None] = mapped_column(JSON(none_as_null=True), default=None)
 
     cases: Mapped[list[Case]] = relationship(back_populates="study", order_by="Case.id")
+    trials: Mapped[list[Trial]] = relationship(back_populates="study", order_by="Trial.number")
+
+
+class Trial(Base):
+    """One trial of a calibration: the free parameters' values the optimiser proposed, run as one case
+    per target (those cases carry its number in their point), and the misfit they scored."""
+
+    __tablename__ = "trials"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"), index=True)
+    number: Mapped[int]  # 0, 1, ... in the order proposed
+    params: Mapped[dict[str, Any]]  # the free parameters' values
+    state: Mapped[str] = mapped_column(String(16), default="running")  # running|done|failed|cancelled
+    misfit: Mapped[float | None] = mapped_column(Float, default=None)
+    parts: Mapped[list[Any]] = mapped_column(default=list)  # per target: each matched quantity's misfit
+    reason: Mapped[str | None] = mapped_column(Text, default=None)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+
+    study: Mapped[Study] = relationship(back_populates="trials")
+
+    # two workers proposing at once cannot both store trial N
+    __table_args__ = (UniqueConstraint("study_id", "number", name="uq_trials_study_number"),)
 
 
 class Specimen(Base):

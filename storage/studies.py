@@ -10,7 +10,7 @@ from sqlalchemy.orm import Session
 
 from simulations import get_kind
 
-from .models import FINISHED, Case, Specimen, Study
+from .models import FINISHED, Case, Specimen, Study, Trial
 
 
 class NotFound(LookupError):
@@ -20,10 +20,20 @@ class NotFound(LookupError):
 def create_study(*, session: Session, spec: dict[str, Any], kind_name: str, swept: list[str],
                  cases: list[BaseModel], yade_version: str, rerun: bool = False, priority: int = 0) -> Study:
     """Store a study and its cases, hashed with the YADE version expected to run them. A case whose
-    identical twin is done is finished at once (cache hit)."""
-    kind = get_kind(kind_name)
-    study = Study(name=spec["name"], kind=kind_name, spec=spec, swept=swept, priority=priority)
+    identical twin is done is finished at once (cache hit). A calibration starts with no case: its
+    trials add theirs (workers/calibration.py)."""
+    study = Study(name=spec["name"], kind=kind_name, spec=spec, swept=swept, priority=priority,
+                  calibration_state="running" if spec.get("calibrate") else None)
     session.add(study)
+    add_cases(session=session, study=study, cases=cases, points=None, yade_version=yade_version, rerun=rerun)
+    return study
+
+
+def add_cases(*, session: Session, study: Study, cases: list[BaseModel], points: list[dict[str, Any]] | None,
+              yade_version: str, rerun: bool = False) -> list[Case]:
+    """Add cases to a study, sharing specimens and finishing at once those whose twin is done.
+    ``points``: each case's point, else its values of the study's swept parameters."""
+    kind = get_kind(study.kind)
     hashes = [kind.case_hash(p, yade_version=yade_version) for p in cases]
     twins: dict[str, Case] = {}
     if not rerun:
@@ -33,24 +43,26 @@ def create_study(*, session: Session, spec: dict[str, Any], kind_name: str, swep
             twins.setdefault(row.hash, row)
     specimen_ids = [kind.specimen_hash(p, yade_version=yade_version) for p in cases]
     specimens = {sp.id: sp for sp in session.scalars(select(Specimen).where(Specimen.id.in_(set(specimen_ids))))}
-    for params, case_hash, specimen_id in zip(cases, hashes, specimen_ids):
+    added = []
+    for i, (params, case_hash, specimen_id) in enumerate(zip(cases, hashes, specimen_ids)):
         values = params.model_dump(mode="json")
         specimen = specimens.get(specimen_id)
         if specimen is None:
-            specimen = specimens[specimen_id] = Specimen(id=specimen_id, kind=kind_name, params=values)
+            specimen = specimens[specimen_id] = Specimen(id=specimen_id, kind=study.kind, params=values)
             session.add(specimen)
         elif specimen.state == "failed":
             specimen.state, specimen.reason, specimen.params = "pending", None, values
-        case = Case(study=study, kind=kind_name, hash=case_hash, params=values,
-                    point={name: values[name] for name in swept}, specimen_id=specimen_id,
-                    priority=priority, attempts=[])
+        point = points[i] if points is not None else {name: values[name] for name in study.swept}
+        case = Case(study=study, kind=study.kind, hash=case_hash, params=values, point=point,
+                    specimen_id=specimen_id, priority=study.priority, attempts=[])
         twin = twins.get(case_hash)
         if twin is not None:
             case.state, case.progress, case.cache_hit, case.source_case_id = "done", 1.0, True, twin.id
             case.summary, case.result_path, case.checksum = twin.summary, twin.result_path, twin.checksum
         session.add(case)
+        added.append(case)
     session.flush()
-    return study
+    return added
 
 
 def get_study(*, session: Session, study_id: int) -> Study:
@@ -113,10 +125,15 @@ def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str
 
 def study_version(*, session: Session, study_id: int) -> tuple:
     """Changes whenever any of the study's cases changes (state, progress, summary): the
-    latest update time and the number of cases, read off one index."""
+    latest update time and the number of cases, read off one index; and a calibration's trials and state."""
     latest, n = session.execute(select(func.max(Case.updated_at), func.count())
                                 .where(Case.study_id == study_id)).one()
-    return (latest.isoformat() if latest else None, n)
+    # a calibration also changes when a trial is scored or it concludes
+    scored, state = session.execute(select(func.max(Trial.updated_at), Study.calibration_state)
+                                    .select_from(Study).outerjoin(Trial, Trial.study_id == Study.id)
+                                    .where(Study.id == study_id).group_by(Study.calibration_state)).one_or_none() \
+        or (None, None)
+    return (latest.isoformat() if latest else None, n, scored.isoformat() if scored else None, state)
 
 
 def aggregate_state(counts: dict[str, int], total: int) -> str:

@@ -26,10 +26,12 @@ from simulations.runner import (child_env, command, launcher_yade_version, read_
 from storage import cases as case_store
 from storage import files, results
 from storage import specimens as specimen_store
+from storage import trials as trial_store
 from storage.db import session_scope
 from storage.provenance import UNKNOWN
 from storage.studies import NotFound
 
+from . import calibration as calibrate
 from . import dispatch, stopping
 from .child import ChildOutcome, run_child
 
@@ -270,8 +272,14 @@ def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
         kwargs["reason"] = redact.log_text(kwargs["reason"], settings=get_settings())
     with session_scope() as session:
         case_store.finish_case(session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, **kwargs)
+        calibration = trial_store.running_calibration_of(session=session, case_id=case_id)
     shutil.rmtree(files.case_checkpoints(case_id), ignore_errors=True)  # the case is over: nothing resumes
     log.info("case %s %s %s", case_id, outcome, kwargs.get("reason") or "")
+    if calibration is not None:  # its trial may be scored, and the next one proposed
+        try:
+            calibrate.advance(calibration)
+        except Exception:  # noqa: BLE001 - the case is stored; the sweeper moves the calibration on later
+            log.exception("calibration %s could not move on after case %s", calibration, case_id)
 
 
 def _keep_log(out_dir: Path, relative: str) -> None:

@@ -50,12 +50,13 @@ def _fresh_process(**_: object) -> None:
 
 
 @worker_ready.connect
-def _start_beat(**_: object) -> None:
+def _start_beat(sender: object = None, **_: object) -> None:
     """The main worker process beats (its beacon, with its YADE version) and sweeps every other beat,
     even while its pool runs a long case."""
     settings = get_settings()
     name = fleet.worker_name()
     version: Future = Future()
+    slots = getattr(getattr(sender, "controller", None), "concurrency", None) or 1  # the worker's pool size
 
     def ask() -> None:
         version.set_result(worker_yade_version())
@@ -78,7 +79,7 @@ def _start_beat(**_: object) -> None:
                     # until the launcher has answered, the beacon says no version
                     fleet.publish(client, queue=settings.queue, name=name,
                                   yade_version=version.result() if version.done() else None,
-                                  ttl_s=settings.heartbeat_s * fleet.BEACON_BEATS)
+                                  ttl_s=settings.heartbeat_s * fleet.BEACON_BEATS, slots=int(slots))
                 if beats % 2 == 0:
                     sweep()
             except Exception:  # noqa: BLE001 - a sweep failing must not stop the next one

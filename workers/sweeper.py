@@ -12,7 +12,7 @@ from storage import files
 from storage import specimens as specimen_store
 from storage.db import session_scope
 
-from . import dispatch
+from . import calibration, dispatch
 
 log = logging.getLogger("grainlab.sweeper")
 
@@ -36,6 +36,7 @@ def sweep() -> None:
         sent = dispatch.dispatch_queued()
         if sent:
             log.info("sweeper: the broker queue was empty; re-sent %d queued task(s) from the database", sent)
+    calibration.advance_running()  # one whose worker stopped before proposing its next trial goes on
 
 
 def drop_finished_checkpoints() -> None:

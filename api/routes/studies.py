@@ -11,11 +11,13 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, Response, StreamingResponse
 from pydantic import ValidationError
 
+from simulations.study import count_cases
 from storage import cases as case_store
 from storage import datasets, files, results
+from storage import trials as trial_store
 from storage.db import session_scope
 from storage.studies import case_counts, get_study, list_studies, study_version
-from workers import dispatch
+from workers import calibration, dispatch
 
 from ..cache import VersionedCache
 from ..deps import Offset, SessionDep, SettingsDep, StudyId, WriteToken, require_read
@@ -68,10 +70,22 @@ async def submit_study(request: Request, session: SessionDep, settings: Settings
 def _store_and_queue(session, spec, cases) -> StudyCreated:
     study = store_study(session=session, spec=spec, cases=cases)
     session.commit()  # the database is the record: queue only what is committed
-    dispatch.dispatch_or_defer({c.id for c in study.cases})
+    if study.calibration_state is not None:  # its first trials are proposed (and queued) now
+        calibration.advance(study.id)
+        session.expire_all()
+    else:
+        dispatch.dispatch_or_defer({c.id for c in study.cases})
     rows = [case_public(c) for c in study.cases]
-    public = study_public(study, case_counts(session=session, study_ids=[study.id]))
-    return StudyCreated(**public.model_dump(), cases=rows)
+    return StudyCreated(**public_study(session, study).model_dump(), cases=rows)
+
+
+def public_study(session, study):
+    """The study's public shape, a calibration's trials with it."""
+    counts = case_counts(session=session, study_ids=[study.id])
+    if study.calibration_state is None:
+        return study_public(study, counts)
+    return study_public(study, counts, trial_store.list_trials(session=session, study_id=study.id),
+                        trial_store.trial_case_ids(session=session, study_id=study.id))
 
 
 @router.post("/preview", response_model=Preview, openapi_extra=SPEC_BODY, responses=SUBMIT_ERRORS,
@@ -84,7 +98,8 @@ async def preview_study(request: Request, settings: SettingsDep):
         return unprocessable(exc.errors)
     swept = spec.swept()
     points = [{name: c.model_dump(mode="json")[name] for name in swept} for c in cases]
-    return Preview(n_cases=len(cases), swept=swept, cases=points[:1000])
+    # a calibration's cases are proposed as it runs: counted at its trial budget, none listed
+    return Preview(n_cases=count_cases(spec), swept=swept, cases=points[:1000])
 
 
 @router.get("", response_model=StudyPage)
@@ -117,8 +132,7 @@ async def study(study_id: StudyId) -> Response:
     # the thread-pool round trips of a sync route and session dependency cost more than
     # the work itself (bench/README.md, "The API under load").
     def build() -> bytes:  # 404 when there is no such study (nothing is cached then)
-        row = _study(session, study_id)
-        return study_public(row, case_counts(session=session, study_ids=[row.id])).model_dump_json().encode()
+        return public_study(session, _study(session, study_id)).model_dump_json().encode()
 
     with session_scope() as session:
         body = _study_bodies.get_or_build(study_id, study_version(session=session, study_id=study_id), build)
@@ -206,8 +220,7 @@ async def study_events(study_id: StudyId, session: SessionDep):
             if version == last_version[0]:
                 return [], None
             last_version[0] = version
-            row = get_study(session=s, study_id=study_id)
-            public = study_public(row, case_counts(session=s, study_ids=[study_id]))
+            public = public_study(s, get_study(session=s, study_id=study_id))
             changed = []
             for case in case_store.list_cases(session=s, study_id=study_id)[0]:
                 mark = (case.state, round(case.progress, 3))

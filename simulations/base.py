@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, get_args
@@ -129,6 +130,21 @@ class CaseKind:
     # what else the script may record (arrays) or report (scalars), labelled when present: never
     # required, and neither in the study dataset nor in the dashboard's comparison table
     extras: dict[str, Variable] = field(default_factory=dict)
+    # what the service computes from a run's recorded curves as it stores the case: (arrays, params) ->
+    # ({name: value, None when left out}, warnings) (with_derived)
+    derive: Callable[[dict[str, Any], dict[str, Any]], tuple[dict[str, Any], list[str]]] | None = None
+
+    def with_derived(self, attrs: dict[str, Any], arrays: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
+        """A run's scalars ``attrs`` with what ``derive`` computes from its ``arrays`` put in: in place of the
+        script's of the same name, a value left out removed, its warnings after the script's."""
+        if self.derive is None:
+            return dict(attrs)
+        values, warnings = self.derive(arrays, params)
+        out = {k: v for k, v in attrs.items() if not (k in values and values[k] is None)}
+        out.update({k: v for k, v in values.items() if v is not None})
+        if warnings:
+            out["warnings"] = [*out.get("warnings", []), *warnings]
+        return out
 
     @property
     def script_path(self) -> Path:

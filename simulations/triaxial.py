@@ -7,6 +7,7 @@ from typing import Annotated
 
 from pydantic import Field, ValidationError, model_validator
 
+from . import triaxial_analysis
 from .base import CaseKind, MaterialParams, Variable, error_detail, renewal_steps, unit
 
 # The paper's specimen: 10,000 particles of mean radius 0.1 m in 2.9 m × 5.8 m × 2.9 m (y is axial).
@@ -116,6 +117,8 @@ TRIAXIAL = CaseKind(
     summary={
         "peak_deviatoric_stress": Variable("Pa", "peak deviatoric stress"),
         "axial_strain_at_peak": Variable("1", "axial strain at the peak"),
+        # computed by the service from the recorded curves (triaxial_analysis; TRIAXIAL.md, "Small-strain outputs")
+        **triaxial_analysis.SUMMARY,
     },
     specimen_fields=("n_particles", "seed", "mean_radius_m", "radius_spread", "sample_size_m",
                      "particle_density_kg_m3", "normal_modulus_mpa", "stiffness_ratio",
@@ -126,7 +129,6 @@ TRIAXIAL = CaseKind(
         "lateral_strain_x": Variable("1", "lateral strain along x, 1 − w/w0 (compression positive)"),
         "lateral_strain_z": Variable("1", "lateral strain along z, 1 − d/d0 (compression positive)"),
         "peak_stress_ratio_q_over_sigma3": Variable("1", "peak q / σ3"),
-        "peak_friction_angle_deg": Variable("degree", "peak friction angle asin(q/(q + 2σ3))"),
         "final_deviatoric_stress": Variable("Pa", "deviatoric stress at the end of shear"),
         "final_volumetric_strain": Variable("1", "volumetric strain at the end of shear (contraction positive)"),
         "max_contraction": Variable("1", "largest volumetric strain (contraction positive)"),
@@ -145,4 +147,7 @@ TRIAXIAL = CaseKind(
         "time_step_s": Variable("s", "time step"),
         "total_wall_time_s": Variable("s", "wall time of the run"),
     },
+    derive=lambda arrays, params: triaxial_analysis.small_strain_outputs(
+        arrays, confining_pressure_pa=1e3 * float(params.get(
+            "confining_pressure_kpa", TriaxialParams.model_fields["confining_pressure_kpa"].default))),
 )

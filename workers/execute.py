@@ -220,6 +220,7 @@ def _store_result(case_id: int, attempt_id: int, number: int, kind_name: str, pa
         arrays, meta = read_result(out_dir)
         attrs = dict(meta.get("attrs", {}))
         attrs["warnings"] = list(meta.get("warnings", []))
+        attrs = get_kind(kind_name).with_derived(attrs, arrays, params)  # what the service computes from the curves
         ran_with = _ran_with(meta)
         provenance = {"yade_version": ran_with, "yade_threads": meta.get("threads", 0)}
         if specimen_yade and specimen_yade != ran_with:

@@ -26,10 +26,13 @@ class DatasetUnavailable(LookupError):
     """The study has no finished case to combine yet."""
 
 
-def dataset_key(cases: list[Case]) -> str:
+def dataset_key(cases: list[Case], trials=()) -> str:
+    """Names what the dataset is built from: the finished cases' files and a calibration's scored trials."""
     digest = hashlib.sha256()
     for case in cases:
         digest.update(f"{case.id}:{case.checksum}:{case.result_path};".encode())
+    for trial in trials:
+        digest.update(f"t{trial.number}:{trial.state}:{trial.misfit};".encode())
     return digest.hexdigest()[:20]
 
 
@@ -38,7 +41,7 @@ def study_dataset(*, session: Session, study: Study) -> str:
     done = [c for c in study.cases if c.state == "done" and c.result_path]
     if not done:
         raise DatasetUnavailable(f"study {study.id} has no finished case yet")
-    key = dataset_key(done)
+    key = dataset_key(done, study.trials if study.calibration_state is not None else ())
     relative = files.study_dataset_path(study.id, key)
     if study.dataset_key == key and files.resolve(relative).exists():
         return relative
@@ -111,9 +114,60 @@ def combine(*, study: Study, cases: list[Case]):
     else:  # repeated points: the cases stay along "case", the swept values as its coordinates
         combined["case"].attrs.update({"units": "1", "long_name": "grainlab case id"})
     for name in swept:
-        combined[name].attrs.update(_parameter_labels(kind, name, combined[name].dtype.kind in "OUS"))
+        if name in kind.params_model.model_fields:
+            combined[name].attrs.update(_parameter_labels(kind, name, combined[name].dtype.kind in "OUS"))
     combined.attrs.update(_study_attrs(study=study, kind=kind, cases=cases, loaded=loaded, swept=swept))
+    if study.calibration_state is not None:
+        combined = _with_calibration(combined, study, kind)
     return combined
+
+
+def _with_calibration(combined, study: Study, kind: CaseKind):
+    """A calibration's dataset: along ``trial`` its free parameters (coordinates) and misfit, and the
+    target curves along (``target``, ``target_point``), padded with NaN (docs/datasets.md)."""
+    import xarray as xr
+
+    from simulations.calibration import AXIS, CURVES, PRESSURE, Calibrate
+
+    block = Calibrate.model_validate(study.spec["calibrate"])
+    trials = {t.number: t for t in study.trials}
+    numbers = [int(n) for n in combined["trial"].values]
+    combined["trial"].attrs.update({"units": "1", "long_name": "calibration trial, in the order proposed"})
+    for name in block.free:
+        values = [trials[n].params.get(name, np.nan) if n in trials else np.nan for n in numbers]
+        combined = combined.assign_coords({name: ("trial", np.asarray(values, dtype=float))})
+        combined[name].attrs.update(_parameter_labels(kind, name, False))
+    combined["misfit"] = ("trial", np.asarray([_number(trials[n].misfit) if n in trials else np.nan
+                                               for n in numbers], dtype=float),
+                          {"units": "1", "long_name": "trial misfit: weighted normalised RMS difference from the "
+                                                      "targets (simulations/CALIBRATION.md)"})
+    length = max((len(t.curves[AXIS]) for t in block.target if t.curves), default=0)
+    targets: dict[str, Any] = {}
+    for name in (AXIS, *CURVES):
+        rows = np.full((len(block.target), length), np.nan)
+        for i, target in enumerate(block.target):
+            values = (target.curves or {}).get(name)
+            if values:
+                rows[i, :len(values)] = values
+        if not np.isnan(rows).all():
+            var = kind.outputs[name]
+            targets[f"target_{name}"] = (("target", "target_point"), rows,
+                                         {"units": var.units, "long_name": f"target's {var.long_name}"})
+    targets[f"target_{PRESSURE}"] = ("target", [t.confining_pressure_kpa for t in block.target],
+                                     {"units": "kPa", "long_name": "target's confining pressure"})
+    combined = combined.merge(xr.Dataset(targets))
+    scored = [t for t in study.trials if t.state == "done" and t.misfit is not None]
+    best = min(scored, key=lambda t: (t.misfit, t.number), default=None)
+    combined.attrs.update({"calibration_method": block.method, "calibration_state": study.calibration_state,
+                           "calibration_trials": block.trials, "calibration_free": ", ".join(block.free)})
+    if best is not None:
+        combined.attrs.update({"best_trial": best.number, "best_misfit": best.misfit,
+                               **{f"best_{k}": v for k, v in best.params.items()}})
+    return combined
+
+
+def _number(value) -> float:
+    return float(value) if isinstance(value, (int, float)) else np.nan
 
 
 def _parameter_labels(kind: CaseKind, name: str, text: bool) -> dict[str, str]:

@@ -92,7 +92,7 @@ CAL = "calibrate"
      [CAL, "target", 0, "curves"], "must increase"),
     (_with(lambda s: s[CAL]["target"][0].update(curves=None, csv={"text": "axial_strain,q\n0,0\n1,oops\n",
                                                                   "stress_unit": "kPa", "strain_unit": "%"})),
-     [CAL, "target", 0, "csv", "text"], "row 2 is not numeric"),
+     [CAL, "target", 0, "csv", "text"], "row 3 is not numeric"),
     (_with(lambda s: s[CAL]["target"][0].update(curves=None, csv="lab.csv")), [CAL, "target", 0, "csv"],
      "grainlab calibrate"),
     (_with(lambda s: s[CAL].update(trials=501)), [CAL, "trials"], "1002 cases; at most 1000"),

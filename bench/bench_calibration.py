@@ -111,6 +111,7 @@ def main() -> None:
     ap.add_argument("--work", type=Path, required=True)
     args = ap.parse_args()
     base = {"n_particles": args.particles, "seed": 7}
+    args.work.mkdir(parents=True, exist_ok=True)
     stack = Stack(data_dir=args.work, extra_env={"GRAINLAB_HEARTBEAT_S": "1"})
     stack.start_worker("w2")
     stack.start()

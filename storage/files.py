@@ -57,6 +57,13 @@ def case_checkpoints(case_id: int) -> Path:
     return data_dir() / CHECKPOINTS / f"case-{int(case_id):08d}"
 
 
+def checkpoint_folders() -> dict[int, Path]:
+    """The case checkpoint folders there are, by case id (the names case_checkpoints gives)."""
+    root = data_dir() / CHECKPOINTS
+    return {int(p.name.removeprefix("case-")): p for p in root.glob("case-*")
+            if p.name.removeprefix("case-").isdigit()}
+
+
 def work_dir(name: str) -> Path:
     """A scratch folder for a child process (inputs, raw outputs, log)."""
     path = data_dir() / "work" / name

@@ -168,12 +168,8 @@ def run_case(case_id: int) -> None:
         _finish(case_id, attempt_id, "failed", reason=f"could not start YADE: {exc}")
         return
     _keep_log(out_dir, f"results/case-{case_id:08d}/attempt-{number:03d}.log")
-    last = marks(outcome.progress)  # the checkpoint written as the child stopped comes after the last tick
-    if last:
-        with session_scope() as session:
-            case_store.record_progress(session=session, case_id=case_id, attempt_id=attempt_id,
-                                       progress=float(outcome.progress.get("fraction", 0.0)),
-                                       status=_status(outcome.progress, started)[1], **last)
+    if outcome.progress:  # the checkpoint written as the child stopped comes after the last tick
+        on_tick(outcome.progress)
     if outcome.interrupted:
         _requeue(case_id, attempt_id, "interrupted", outcome.reason(), out_dir)
     if outcome.timed_out:

@@ -42,9 +42,7 @@ def sweep() -> None:
 def drop_finished_checkpoints() -> None:
     """The checkpoint folders of cases that are over (done, failed, cancelled while queued) or gone:
     a worker removes its case's when the case ends in its hands; these ended elsewhere."""
-    root = files.data_dir() / files.CHECKPOINTS
-    folders = {int(p.name.removeprefix("case-")): p for p in root.glob("case-*")
-               if p.name.removeprefix("case-").isdigit()}
+    folders = files.checkpoint_folders()
     if not folders:
         return
     with session_scope() as session:

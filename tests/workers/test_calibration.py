@@ -64,7 +64,7 @@ def calibration(stack: Stack, study_id: int) -> dict:
 def test_the_friction_angle_of_a_grainlab_target_is_found_again(two_workers):
     """One pressure, φ free, β_r known. The misfit is V-shaped in φ with its floor, 0, at the target's
     own φ (the same seed and specimen run again give the same curves); the scan in CALIBRATION.md has
-    it at 0.07-0.08 five degrees away. 10 trials find φ within 2.5°."""
+    it at 0.065-0.074 five degrees away. 10 trials find φ within 2.5°."""
     target = targets(two_workers, [99.0])
     study_id = calibrate(two_workers, {"friction_angle_deg": [20, 50]}, target, trials=10,
                          base={"beta_r": TRUTH["beta_r"]})
@@ -79,7 +79,7 @@ def test_the_friction_angle_of_a_grainlab_target_is_found_again(two_workers):
 
 def test_two_pressures_bring_a_target_back_into_its_valley_and_a_killed_worker_loses_no_trial(two_workers, tmp_path):
     """Two pressures, φ and β_r free. At 300 grains φ and β_r trade off along a valley of the misfit
-    (CALIBRATION.md: from (25°, 0.8) through the target to (40°, 0.15), 0.05-0.09 on the scan's grid):
+    (CALIBRATION.md: from (25°, 0.8) through the target to (45°, 0.15), 0.048-0.076 on the scan's grid):
     16 trials reach it, not its one point. A worker SIGKILLed halfway costs its case an attempt, not the
     calibration a trial: the other worker and a new one finish the budget, each trial number once."""
     target = targets(two_workers, [99.0, 300.0])

@@ -56,13 +56,14 @@ def target(stack: Stack, base: dict, strain: float, pressures: list[float]) -> l
     return [{"confining_pressure_kpa": e["point"]["confining_pressure_kpa"], "curves": e["curves"]} for e in found]
 
 
-def scan(stack: Stack, base: dict, strain: float, targets: list[dict]) -> None:
+def scan(stack: Stack, base: dict, strain: float, targets: list[dict]) -> list[dict]:
     """The misfit of every grid point, by the service's own objective (simulations/calibration.misfit)."""
     pressures = [t["confining_pressure_kpa"] for t in targets]
     study_id = run_study(stack, {"name": "scan", "kind": "triaxial", "base": {**base, "axial_strain_max": strain},
                                  "sweep": {"grid": {**SCAN, "confining_pressure_kpa": pressures}}})
     runs = {(e["point"]["friction_angle_deg"], e["point"]["beta_r"], e["point"]["confining_pressure_kpa"]):
             {k: np.asarray(v) for k, v in e["curves"].items()} for e in curves(stack, study_id, 2000)}
+    tables = []
     subsets = [[t] for t in targets] + ([targets] if len(targets) > 1 else [])
     for chosen in subsets:  # each target alone, then all of them
         cal = calib.Calibrate.model_validate({"free": FREE, "target": chosen, "match": MATCH, "trials": 2})
@@ -71,10 +72,14 @@ def scan(stack: Stack, base: dict, strain: float, targets: list[dict]) -> None:
         for phi in SCAN["friction_angle_deg"]:
             row = [calib.misfit(cal, [(runs[(float(phi), float(b), p)], {}) for p in at])[0]
                    for b in SCAN["beta_r"]]
+            tables.append({"pressures_kpa": at, "friction_angle_deg": phi, "beta_r": SCAN["beta_r"],
+                           "misfit": [round(v, 3) for v in row]})
             print(json.dumps({"friction_angle_deg": phi, "misfit": [round(v, 3) for v in row]}), flush=True)
+    return tables
 
 
-def methods(stack: Stack, base: dict, targets: list[dict], trials: int, names: list[str], seeds: list[int]) -> None:
+def methods(stack: Stack, base: dict, targets: list[dict], trials: int, names: list[str],
+            seeds: list[int]) -> tuple[list[dict], list[dict]]:
     rows = []
     for method in names:
         for seed in seeds:
@@ -90,16 +95,19 @@ def methods(stack: Stack, base: dict, targets: list[dict], trials: int, names: l
                    "misfit_by_trial": [t["misfit"] for t in cal["history"]]}
             rows.append(row)
             print(json.dumps(row), flush=True)
+    medians = []
     for method in names:
         mine = [r for r in rows if r["method"] == method]
-        print(json.dumps({"method": method, "seeds": len(mine),
-                          "median_best_misfit": statistics.median(r["best_misfit"] for r in mine),
-                          "median_phi_error_deg": statistics.median(
-                              abs(r["friction_angle_deg"] - TRUTH["friction_angle_deg"]) for r in mine),
-                          "median_beta_r_error": statistics.median(abs(r["beta_r"] - TRUTH["beta_r"]) for r in mine)}))
+        medians.append({"method": method, "seeds": len(mine),
+                        "median_best_misfit": statistics.median(r["best_misfit"] for r in mine),
+                        "median_phi_error_deg": statistics.median(
+                            abs(r["friction_angle_deg"] - TRUTH["friction_angle_deg"]) for r in mine),
+                        "median_beta_r_error": statistics.median(abs(r["beta_r"] - TRUTH["beta_r"]) for r in mine)})
+        print(json.dumps(medians[-1]), flush=True)
+    return rows, medians
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--particles", type=int, default=300)
     ap.add_argument("--strain", type=float, default=0.08)
@@ -109,21 +117,27 @@ def main() -> None:
     ap.add_argument("--methods", default="")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--work", type=Path, required=True)
-    args = ap.parse_args()
+    ap.add_argument("--out", type=Path, help="the record as JSON (bench/results/calibration.json)")
+    args = ap.parse_args(argv)
     base = {"n_particles": args.particles, "seed": 7}
     args.work.mkdir(parents=True, exist_ok=True)
     stack = Stack(data_dir=args.work, extra_env={"GRAINLAB_HEARTBEAT_S": "1"})
     stack.start_worker("w2")
     stack.start()
+    record: dict = {"particles": args.particles, "strain": args.strain, "truth": TRUTH, "free": FREE,
+                    "match": MATCH}
     try:
         targets = target(stack, base, args.strain, [float(p) for p in args.pressures.split(",")])
         if args.scan:
-            scan(stack, base, args.strain, targets)
+            record["scan"] = scan(stack, base, args.strain, targets)
         if args.methods:
-            methods(stack, base, targets, args.trials, args.methods.split(","),
-                    [int(s) for s in args.seeds.split(",")])
+            record["runs"], record["medians"] = methods(stack, base, targets, args.trials, args.methods.split(","),
+                                                        [int(s) for s in args.seeds.split(",")])
     finally:
         stack.stop_all()
+    if args.out:
+        args.out.write_text(json.dumps(record, indent=1))
+    return record
 
 
 if __name__ == "__main__":

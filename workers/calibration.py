@@ -104,7 +104,8 @@ def _advance_once(study_id: int) -> tuple[list[int], bool]:
                 break
             running += 1
             new += [c.id for c in added if c.state == "queued"]
-        log.info("calibration %s: %d trial(s) proposed, %d running", study_id, len(trials), running)
+        if new or again:
+            log.info("calibration %s: %d trial(s) proposed, %d running", study_id, len(trials), running)
         session.flush()
         return new, again
 

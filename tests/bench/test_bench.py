@@ -32,12 +32,12 @@ class Bench:
             return json.loads(out.read_text())
 
 
-(bench_api_load, bench_bookkeeping, bench_deposition, bench_instructions, bench_order_probe, bench_overhead,
- bench_pages, bench_profile, bench_renewal, bench_repeat, bench_resume, bench_scaling, bench_sharing,
+(bench_api_load, bench_bookkeeping, bench_calibration, bench_deposition, bench_instructions, bench_order_probe,
+ bench_overhead, bench_pages, bench_profile, bench_renewal, bench_repeat, bench_resume, bench_scaling, bench_sharing,
  bench_threads, table2_estimate) = map(Bench, (
-    "bench_api_load", "bench_bookkeeping", "bench_deposition", "bench_instructions", "bench_order_probe",
-    "bench_overhead", "bench_pages", "bench_profile", "bench_renewal", "bench_repeat", "bench_resume",
-    "bench_scaling", "bench_sharing", "bench_threads", "table2_estimate"))
+    "bench_api_load", "bench_bookkeeping", "bench_calibration", "bench_deposition", "bench_instructions",
+    "bench_order_probe", "bench_overhead", "bench_pages", "bench_profile", "bench_renewal", "bench_repeat",
+    "bench_resume", "bench_scaling", "bench_sharing", "bench_threads", "table2_estimate"))
 
 pytestmark = pytest.mark.slow
 
@@ -268,3 +268,11 @@ def test_resume_bench_compares_resumed_and_renewed_runs_with_the_uninterrupted_o
     assert resumed["run"].startswith("resumed from 0.") and renewed["run"] == "renewed every 201"
     # each row: relative differences from the uninterrupted run, which a porosity shows small
     assert all(abs(row["final_porosity"]) < 0.05 for row in record["rows"])
+
+
+def test_calibration_bench_runs_each_method_and_reports_its_median(tmp_path, redis_url):
+    record = bench_calibration.main(["--particles", "200", "--strain", "0.01", "--trials", "2", "--methods",
+                                     "tpe,random", "--seeds", "0", "--work", str(tmp_path / "work")])
+    assert [r["method"] for r in record["runs"]] == ["tpe", "random"]
+    assert all(len(r["misfit_by_trial"]) == 2 and r["best_misfit"] >= 0 for r in record["runs"])
+    assert [m["method"] for m in record["medians"]] == ["tpe", "random"]

@@ -19,8 +19,12 @@ function paramUnit(name) {
   const p = S.kind.params.properties[name];
   return p && p.unit && p.unit !== "1" ? p.unit : "";
 }
+// A case's value of a parameter, or of a point coordinate only (a calibration's trial number).
+function pv(c, k) {
+  return k in c.params ? c.params[k] : (c.point || {})[k];
+}
 function pointText(c, names) {
-  return names.map((k) => `${k}=${grainlab.fmt(c.params[k])}`).join(", ") || `case ${c.id}`;
+  return names.map((k) => `${k}=${grainlab.fmt(pv(c, k))}`).join(", ") || `case ${c.id}`;
 }
 function varying() {
   const { fixed, varying: vary } = grainlab.fixedAndVarying(S.cases);
@@ -57,17 +61,17 @@ function drawFixed(fixed) {
 
 // ---------- comparison plots ----------
 function colourValues() {
-  return S.cases.map((c) => (S.colourBy ? c.params[S.colourBy] : c.id));
+  return S.cases.map((c) => (S.colourBy ? pv(c, S.colourBy) : c.id));
 }
 function traceStyle(c) {
   const vals = colourValues();
-  const colour = grainlab.colourFor(vals, S.colourBy ? c.params[S.colourBy] : c.id);
+  const colour = grainlab.colourFor(vals, S.colourBy ? pv(c, S.colourBy) : c.id);
   const other = S.study.swept.find((k) => k !== S.colourBy);
   let dash = "solid";
   if (other) {
     const dashes = ["solid", "dash", "dot", "dashdot", "longdash", "longdashdot"];
-    const sorted = grainlab.sortedValues(S.cases.map((d) => d.params[other])).map((v) => JSON.stringify(v));
-    dash = dashes[sorted.indexOf(JSON.stringify(c.params[other])) % dashes.length];
+    const sorted = grainlab.sortedValues(S.cases.map((d) => pv(d, other))).map((v) => JSON.stringify(v));
+    dash = dashes[sorted.indexOf(JSON.stringify(pv(c, other))) % dashes.length];
   }
   return { color: colour, dash, width: 1.6 };
 }
@@ -87,7 +91,7 @@ function drawPlots() {
     const fx = display(xm.units).factor, fy = display(ym.units).factor;
     const traces = done.map((c) => {
       const v = S.curves.get(c.id);
-      const group = S.colourBy ? `${S.colourBy}=${grainlab.fmt(c.params[S.colourBy])}` : `case ${c.id}`;
+      const group = S.colourBy ? `${S.colourBy}=${grainlab.fmt(pv(c, S.colourBy))}` : `case ${c.id}`;
       const show = !many || !seenGroup.has(`${name}|${group}`);
       seenGroup.add(`${name}|${group}`);
       return {
@@ -145,7 +149,7 @@ function sortValue(c, key) {
   if (key === "state") return c.state;
   if (key === "progress") return c.progress;
   if (key.startsWith("summary:")) { const v = c.summary[key.slice(8)]; return v === undefined ? null : v; }
-  return c.params[key];
+  return pv(c, key);
 }
 function sortedCases() {
   const { key, dir } = S.sort;
@@ -184,7 +188,7 @@ function drawTable() {
       "aria-label": `${warns.length} warning${warns.length > 1 ? "s" : ""}: ${warns.join("; ")}` }, " ⚠") : "";
     return grainlab.el("tr", { "data-case-id": String(c.id), title: c.reason || "" },
       grainlab.el("td", {}, colour, grainlab.el("a", { href: `/cases/${c.id}` }, c.id), c.cache_hit ? grainlab.el("small", { class: "muted", title: `reused the result of case ${c.source_case_id}` }, " (cached)") : "", warn),
-      ...columns.map((k) => grainlab.el("td", { class: "num" }, grainlab.fmt(c.params[k]))),
+      ...columns.map((k) => grainlab.el("td", { class: "num" }, grainlab.fmt(pv(c, k)))),
       grainlab.el("td", {}, badge),
       grainlab.el("td", { class: "nowrap" }, grainlab.el("progress", { max: "1", value: String(c.progress), "aria-label": `case ${c.id} progress` })),
       ...sums.map((k) => grainlab.el("td", { class: "num" }, c.summary[k] === undefined ? "" : grainlab.fmt(c.summary[k] * display(kind.summary[k].units).factor))),
@@ -209,16 +213,16 @@ function drawSummaryPlot() {
   const groupBy = S.study.swept.find((k) => k !== xName);
   const groups = new Map();
   for (const c of done) {
-    const g = groupBy ? JSON.stringify(c.params[groupBy]) : "all";
+    const g = groupBy ? JSON.stringify(pv(c, groupBy)) : "all";
     if (!groups.has(g)) groups.set(g, []);
     groups.get(g).push(c);
   }
   const fy = display(kind.summary[yName].units).factor;
   const traces = [...groups.entries()].sort().map(([g, list]) => {
-    list.sort((a, b) => (a.params[xName] > b.params[xName] ? 1 : -1));
+    list.sort((a, b) => (pv(a, xName) > pv(b, xName) ? 1 : -1));
     const colourParam = groupBy || xName;
-    const colours = list.map((c) => grainlab.colourFor(S.cases.map((d) => d.params[colourParam]), c.params[colourParam]));
-    return { x: list.map((c) => c.params[xName]), y: list.map((c) => c.summary[yName] * fy), type: "scatter",
+    const colours = list.map((c) => grainlab.colourFor(S.cases.map((d) => pv(d, colourParam)), pv(c, colourParam)));
+    return { x: list.map((c) => pv(c, xName)), y: list.map((c) => c.summary[yName] * fy), type: "scatter",
       mode: list.length > 1 && groupBy ? "lines+markers" : "markers",
       name: groupBy ? `${groupBy}=${grainlab.fmt(JSON.parse(g))}` : yName,
       marker: { color: groupBy ? colours[0] : colours, size: 9 }, line: { color: colours[0] },
@@ -329,6 +333,7 @@ async function refresh(first = false) {
   drawPlots();
   performance.mark("gl-plots");
   drawSummaryPlot();
+  if (study.calibration) await calibrationView.draw(study, S);  // calibration.js: its section, drawn once data are in
   grainlab.ready();
   return study;
 }

@@ -6,6 +6,7 @@
 ...     gl.wait(study["id"])                       # progress bar; raises StudyFailed on failure
 ...     ds = gl.dataset(study["id"])               # xarray.Dataset, cases stacked along swept parameters
 ...     ds.deviatoric_stress.sel(beta_r=0.2)
+...     best = gl.calibration(cal_id).best         # a calibration study's best parameters (dict)
 
 Connection errors and 5xx answers are retried with bounded exponential backoff
 (``retries``, ``backoff``, ``backoff_max``); 4xx answers raise :class:`ApiError`
@@ -22,6 +23,7 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypedDict
 
@@ -83,7 +85,49 @@ class Study(TypedDict, total=False):
     swept: list[str]
     spec: dict[str, Any]
     created_at: str
+    calibration: Calibration | None
     cases: list[Case]
+
+
+class Trial(TypedDict, total=False):
+    """One trial of a calibration (``TrialPublic``): its free values, state, misfit and cases."""
+
+    number: int
+    params: dict[str, Any]
+    state: str
+    misfit: float | None
+    parts: list[dict[str, Any]]
+    reason: str | None
+    cases: list[int]
+
+
+class Calibration(TypedDict, total=False):
+    """A calibration study's progress (``CalibrationPublic``, the ``calibration`` of a study)."""
+
+    state: str
+    method: str
+    trials: int
+    parallel: int | None
+    proposed: int
+    counts: dict[str, int]
+    best: Trial | None
+    history: list[Trial]
+    importance: dict[str, float] | None
+    reason: str | None
+
+
+@dataclass
+class CalibrationResult:
+    """What :meth:`Client.calibration` returns: the best trial's parameters and misfit, the misfit
+    history, every trial, the study's dataset and the study itself."""
+
+    best: dict[str, Any]
+    misfit: float | None
+    history: list[float | None]
+    trials: list[Trial]
+    dataset: xarray.Dataset | None
+    study: Study
+    path: Path | None = None
 
 
 class Case(TypedDict, total=False):
@@ -445,6 +489,53 @@ class Client:
     def dataset(self, study_id: int) -> xarray.Dataset:
         """The study's results as an in-memory ``xarray.Dataset``: cases stacked along the swept parameters."""
         return self._open(f"/api/studies/{int(study_id)}/dataset.nc")
+
+    def calibration(self, study_id: int, dest: str | os.PathLike[str] | None = None) -> CalibrationResult:
+        """A calibration study's outcome so far (it does not wait: :meth:`wait` first for the final one).
+
+        Parameters
+        ----------
+        study_id : int
+            A study submitted with a ``calibrate`` block.
+        dest : path, optional
+            Where to keep the study's netCDF file; left out, it is read from a temporary file that is
+            then removed. Either way the dataset is loaded into memory (the file is not held open).
+
+        Returns
+        -------
+        CalibrationResult
+            ``best``: the free parameters of the trial of least misfit (``{}`` while none is scored);
+            ``misfit``: its misfit (None likewise); ``history``: every trial's misfit in trial order
+            (None for a trial not scored: running, failed or cancelled); ``trials``: the trials
+            (:class:`Trial`); ``dataset``: the study's ``xarray.Dataset`` (dimension ``trial``, the free
+            parameters as coordinates along it, ``misfit(trial)``, the targets' curves as
+            ``target_axial_strain``, ``target_deviatoric_stress``, ``target_volumetric_strain``), None
+            while no case has finished; ``study``: the study; ``path``: ``dest`` when given.
+
+        Raises
+        ------
+        GrainlabError
+            The study is a sweep, not a calibration.
+        """
+        study = self.study(study_id)
+        cal = study.get("calibration")
+        if not cal:
+            raise GrainlabError(f"study {study_id} ({study.get('name', '')}) is a sweep, not a calibration")
+        trials = sorted(cal.get("history") or [], key=lambda t: t["number"])
+        best = cal.get("best") or {}
+        dataset, path = None, None
+        if (study.get("counts") or {}).get("done"):
+            if dest is None:
+                dataset = self.dataset(study_id)
+            else:
+                import xarray as xr
+
+                path = self.download_dataset(study_id, dest)
+                with xr.open_dataset(path) as ds:
+                    dataset = ds.load()
+        return CalibrationResult(best=dict(best.get("params") or {}), misfit=best.get("misfit"),
+                                 history=[t.get("misfit") if t.get("state") == "done" else None for t in trials],
+                                 trials=trials, dataset=dataset, study=study, path=path)
 
     def case_dataset(self, case_id: int) -> xarray.Dataset:
         """One case's results as an in-memory ``xarray.Dataset`` (dimension ``step`` or ``time``)."""

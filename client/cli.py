@@ -37,6 +37,7 @@ environment:
 examples:
   grainlab validate studies/paper-triaxial.yaml
   grainlab submit studies/demo-triaxial.yaml --wait
+  grainlab calibrate my-sand.yaml --wait   # a calibrate block; csv: lab.csv is read beside the file
   grainlab status            # recent studies;  grainlab status 3   # one study's cases
   grainlab fetch 3 -o demo.nc && python -c "import xarray; print(xarray.open_dataset('demo.nc'))"
 """
@@ -88,6 +89,44 @@ def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ValueError(f"{p}: a study spec is a mapping with name, kind, base and sweep")
     return data
+
+
+UNIT_KEYS = ("stress_unit", "strain_unit")  # a target's units of its csv file, in the study file beside csv
+UNITS_HELP = "stress_unit: Pa, kPa or MPa; strain_unit: 1 or %"
+
+
+def inline_targets(data: dict[str, Any], folder: str | os.PathLike[str]) -> dict[str, Any]:
+    """The spec with each calibration target whose ``csv`` names a file (relative to ``folder``, the
+    study file's) given that file's text and its units instead, as the API takes it:
+    ``csv: {text, stress_unit, strain_unit}``; the units come from the target's own ``stress_unit``
+    and ``strain_unit`` keys, which are then removed. ValueError naming the target if one is missing
+    or the file cannot be read. The input is not changed."""
+    block = data.get("calibrate")
+    if not isinstance(block, dict) or not isinstance(block.get("target"), list):
+        return data
+    targets = []
+    for i, target in enumerate(block["target"]):
+        if not isinstance(target, dict) or not isinstance(target.get("csv"), str):
+            targets.append(target)
+            continue
+        where = f"calibrate.target.{i}"
+        if "confining_pressure_kpa" in target:
+            where += f" (confining_pressure_kpa {target['confining_pressure_kpa']})"
+        missing = [k for k in UNIT_KEYS if target.get(k) in (None, "")]
+        if missing:
+            raise ValueError(f"{where}: csv {target['csv']!r} needs {' and '.join(missing)} beside it, the units "
+                             f"of its columns ({UNITS_HELP})")
+        path = Path(folder) / target["csv"]
+        try:
+            text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's BOM is no part of the header
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{where}: cannot read the csv file {path}: {getattr(exc, 'strerror', None) or exc}") \
+                from None
+        inlined = {k: v for k, v in target.items() if k not in UNIT_KEYS}
+        # YAML reads `strain_unit: 1` as a number; the API's units are strings
+        inlined["csv"] = {"text": text, **{k: str(target[k]) for k in UNIT_KEYS}}
+        targets.append(inlined)
+    return {**data, "calibrate": {**block, "target": targets}}
 
 
 def validate_spec(data: dict[str, Any]) -> tuple[Any, list[Any], list[dict[str, Any]]]:
@@ -190,6 +229,89 @@ def cmd_submit(args: argparse.Namespace) -> int:
         return _finish(client, _follow(client, [study["id"]], args), args, single=True)
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    file = Path(args.file)
+    if not file.is_file():
+        _err(f"no such file: {args.file}")
+        return EXIT_USAGE
+    try:
+        data = load_spec(file)
+        if not isinstance(data.get("calibrate"), dict):
+            raise ValueError(f"{args.file} has no calibrate block (free, target, match, trials): "
+                             "a sweep is submitted with `grainlab submit`")
+        spec = inline_targets(data, file.parent)
+    except ValueError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    with _client(args) as client:
+        study = client.submit(spec)
+        cal = study.get("calibration") or {}
+        if not args.json or not args.wait:
+            if args.json:
+                _print_json(study)
+            else:
+                n = len(spec["calibrate"].get("target") or [])
+                print(f"submitted calibration study {study['id']} '{study['name']}': {cal.get('trials')} trials × "
+                      f"{n} target(s), {cal.get('method')}; state {study['state']}")
+        if not args.wait:
+            return EXIT_OK
+        study = _follow(client, [study["id"]], args)[study["id"]]
+        return _finish_calibration(client, study, args)
+
+
+def _finish_calibration(client: Client, study: dict, args: argparse.Namespace) -> int:
+    """The end of `calibrate --wait`: the best trial and the trials, exit codes as `submit --wait`."""
+    sid, cal = study["id"], study.get("calibration") or {}
+    code = EXIT_OK if study["state"] == "done" else EXIT_FAILED
+    warnings = client.warnings(sid)
+    if args.json:
+        _print_json({**study, "warnings": warnings})
+        return code
+    if code != EXIT_OK:
+        _err(str(StudyFailed(study, client.failures(sid))))
+        if cal.get("reason"):
+            _err(f"the calibration failed: {cal['reason']}")
+    print(f"study {sid} {study['state']}: {cal.get('proposed', 0)} of {cal.get('trials', '?')} trials "
+          f"({_counts({'counts': cal.get('counts')})})")
+    print(_best_line(cal))
+    if cal.get("history"):
+        print(_trials_table(cal, list((study.get("spec") or {}).get("calibrate", {}).get("free") or {})))
+    if warnings:
+        if len(warnings) <= 10:
+            _print_warnings(warnings)
+        else:
+            print(f"{len(warnings)} case(s) reported warnings: `grainlab --json status {sid}` gives them")
+    print(f"Fetch: grainlab fetch {sid} -o study-{sid}.nc")
+    return code
+
+
+def _best_line(cal: dict) -> str:
+    best = cal.get("best")
+    if not best:
+        return "best: no trial scored"
+    values = ", ".join(f"{k}={_num(v)}" for k, v in best["params"].items())
+    return f"best trial {best['number']}: misfit {_num(best['misfit'])}, {values}"
+
+
+def _trials_table(cal: dict, free: list[str], limit: int = 20) -> str:
+    """The trials in order, the best marked; past ``limit`` trials only the ``limit`` best are shown."""
+    trials = cal.get("history") or []
+    if not free and trials:
+        free = list(trials[0]["params"])
+    best = (cal.get("best") or {}).get("number")
+    shown = trials
+    if len(trials) > limit:
+        shown = sorted(trials, key=lambda t: (t.get("misfit") is None, t.get("misfit") or 0.0))[:limit]
+    rows = [[f"{t['number']}{' *' if t['number'] == best else ''}", t["state"],
+             *[_num(t["params"].get(k)) for k in free], _num(t["misfit"]) if t.get("misfit") is not None else "",
+             " ".join(map(str, t.get("cases") or [])), (t.get("reason") or "").replace("\n", " ")[:60]]
+            for t in sorted(shown, key=lambda t: t["number"])]
+    table = _table(rows, ["TRIAL", "STATE", *free, "MISFIT", "CASES", "REASON"])
+    if len(trials) > limit:
+        table += f"\n({limit} best of {len(trials)} trials shown)"
+    return table
+
+
 def cmd_wait(args: argparse.Namespace) -> int:
     with _client(args) as client:
         return _finish(client, _follow(client, args.ids, args), args, single=len(args.ids) == 1)
@@ -215,6 +337,10 @@ def cmd_status(args: argparse.Namespace) -> int:
             return EXIT_OK
         print(f"study {study['id']} '{study['name']}' ({study['kind']}): {study['state']}, "
               f"{study['progress']:.0%}, {_counts(study)}")
+        cal = study.get("calibration")
+        if cal:
+            print(f"calibration {cal['state']}: {cal['proposed']} of {cal['trials']} trials proposed; "
+                  f"{_best_line(cal)}")
         swept = list(study.get("swept") or [])
         numeric = {k for c in cases for k, v in (c.get("summary") or {}).items() if isinstance(v, (int, float))}
         summary_keys = [k for k in SUMMARY_COLUMNS if k in numeric] or sorted(numeric)[:2]
@@ -340,6 +466,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", action="store_true",
                    help="run every case again, also those identical to a finished one (which are otherwise "
                         "reused: done at once with that case's result); the same as rerun: true in the file")
+    waiting(p)
+
+    p = command("calibrate", "submit a calibration study file (a calibrate block); csv: FILE targets are read "
+                             "beside it", cmd_calibrate)
+    p.add_argument("file", help="study file (YAML or JSON) with a calibrate block; a target's csv may name a CSV "
+                                "file (relative to the study file) with its stress_unit and strain_unit beside it")
+    p.add_argument("--wait", action="store_true",
+                   help="follow it to the end, then print the best parameters and the trials")
     waiting(p)
 
     p = command("status", "list recent studies, or one study's cases", cmd_status)

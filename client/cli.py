@@ -402,7 +402,8 @@ def cmd_retry(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     try:
-        data = load_spec(args.file)
+        # a calibration's csv files are read as `calibrate` reads them, so what passes here submits
+        data = inline_targets(load_spec(args.file), Path(args.file).parent)
     except (OSError, ValueError) as exc:
         if args.json:
             _print_json({"ok": False, "file": args.file, "errors": [{"loc": [], "msg": str(exc), "type": "file"}]})
@@ -416,12 +417,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
         else:
             _err(f"{args.file} is not a valid study:\n{_format_errors(errors)}")
         return EXIT_USAGE
-    swept = spec.swept()
+    swept, block = spec.swept(), getattr(spec, "calibrate", None)
+    # a calibration's cases are proposed as it runs: as many as its trials run, one per target each
+    n_cases = block.trials * len(block.target) if block is not None else len(cases)
     if args.json:
-        _print_json({"ok": True, "file": args.file, "name": spec.name, "kind": spec.kind, "n_cases": len(cases),
+        _print_json({"ok": True, "file": args.file, "name": spec.name, "kind": spec.kind, "n_cases": n_cases,
                      "swept": swept})
+    elif block is not None:
+        print(f"{args.file}: valid {spec.kind} calibration '{spec.name}', {block.trials} trials × "
+              f"{len(block.target)} target(s) = {n_cases} case(s), free: {', '.join(block.free)}")
     else:
-        print(f"{args.file}: valid {spec.kind} study '{spec.name}', {len(cases)} case(s)"
+        print(f"{args.file}: valid {spec.kind} study '{spec.name}', {n_cases} case(s)"
               + (f", swept: {', '.join(swept)}" if swept else ""))
     return EXIT_OK
 

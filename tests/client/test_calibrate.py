@@ -15,7 +15,7 @@ import yaml
 
 from client.api import CalibrationResult, GrainlabError
 from devkit import synthetic
-from tests.stack import free_port
+from tests.stack import ROOT, free_port
 
 from .conftest import AXIAL_STRAIN_MAX, N_PARTICLES
 from .test_cli import run
@@ -136,3 +136,33 @@ def test_client_calibration_of_a_sweep_says_so(gl, stack):
     study_id, _ = synthetic.seed_into(stack.env, "client-not-calibration", {"beta_r": [0.0, 0.2]})
     with pytest.raises(GrainlabError, match="is a sweep, not a calibration"):
         gl.calibration(study_id)
+
+
+README = (ROOT / "README.md").read_text()
+README_SECTION = README.partition("## Calibrating against lab tests")[2].partition("\n## ")[0]
+
+
+def test_the_readme_calibration_file_validates_with_its_csv(tmp_path):
+    """The README's study file, its CSV where the file says: `grainlab validate` reads it as `calibrate` does."""
+    text = re.search(r"```yaml\n(.*?)```", README_SECTION, re.S).group(1)
+    spec = yaml.safe_load(text)
+    (tmp_path / "my-sand.yaml").write_text(text)
+    csv = tmp_path / spec["calibrate"]["target"][0]["csv"]
+    csv.parent.mkdir(parents=True)
+    csv.write_text(lab_csv())
+    out = run("validate", str(tmp_path / "my-sand.yaml"), url=f"http://127.0.0.1:{free_port()}")
+    assert out.returncode == 0, out.stderr
+    assert "40 trials × 1 target(s) = 40 case(s)" in out.stdout
+    csv.unlink()
+    out = run("validate", str(tmp_path / "my-sand.yaml"), url=f"http://127.0.0.1:{free_port()}")
+    assert out.returncode == 2 and "drained-99.csv" in out.stderr
+
+
+def test_the_readme_python_lines_run(stack, calibrated, monkeypatch):
+    _, study_id = calibrated
+    code = re.search(r"From Python:\n\n```python\n(.*?)```", README_SECTION, re.S).group(1)
+    monkeypatch.setenv("GRAINLAB_URL", stack.url)
+    namespace: dict = {}
+    exec(code.replace("(12)", f"({study_id})"), namespace)
+    cal = namespace["cal"]
+    assert isinstance(cal, CalibrationResult) and cal.best and cal.dataset.misfit.dims == ("trial",)

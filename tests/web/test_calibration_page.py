@@ -9,6 +9,8 @@ Kept small: 300 particles sheared to 3 %, 4 trials two at a time. Screenshots go
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -64,6 +66,15 @@ def follow_to_the_end(browser, stack, study_id: int) -> dict:
     return study
 
 
+def section_shot(driver, name: str) -> None:
+    """A screenshot of the calibration section alone, in a window tall enough to hold it."""
+    size = driver.get_window_size()
+    driver.set_window_size(1440, 2400)
+    time.sleep(0.6)  # the plots follow their boxes a moment after the resize
+    driver.find_element(By.ID, "calibration").screenshot(str(SHOTS / f"{name}.png"))
+    driver.set_window_size(size["width"], size["height"])
+
+
 def trial_rows(browser) -> dict[int, object]:
     rows = browser.find_elements(By.CSS_SELECTOR, "#cal-trials tbody tr")
     return {int(r.get_attribute("data-trial")): r for r in rows}
@@ -117,6 +128,7 @@ def test_a_calibration_page_follows_it_to_the_end(browser, stack):
         assert links == [f"{stack.url}/cases/{i}" for i in t["cases"]]
     plots_fit(browser, "the calibration page")
     shot(browser, "study-calibration")
+    section_shot(browser, "study-calibration-section")
     assert not js_errors(browser)
 
 

@@ -132,16 +132,31 @@ def test_a_calibration_page_follows_it_to_the_end(browser, stack):
     assert not js_errors(browser)
 
 
-def test_one_free_parameter_plots_misfit_against_it(browser, stack):
-    study_id = submit(stack, calibration_spec("web-calibration-one", {"beta_r": [0.0, 1.0]}, 2, 8102))
-    study = follow_to_the_end(browser, stack, study_id)
-    cal = study["calibration"]
+def test_one_free_parameter_and_two_targets(browser, stack):
+    """One free parameter: misfit against it. Two targets: each trial runs a case at each pressure,
+    and the best trial's two cases are drawn over their own target."""
+    spec = calibration_spec("web-calibration-one", {"beta_r": [0.0, 1.0]}, 2, 8102)
+    higher = {"confining_pressure_kpa": 200, "label": "lab 200",
+              "curves": {**TARGET, "deviatoric_stress": [2 * q for q in TARGET["deviatoric_stress"]]}}
+    spec["calibrate"]["target"].append(higher)
+    study = follow_to_the_end(browser, stack, submit(stack, spec))
+    cal, best = study["calibration"], study["calibration"]["best"]
     plane = browser.execute_script("return document.getElementById('cal-params').data.map(t => ({x: t.x, y: t.y}))")
     assert plane[0]["x"] == [t["params"]["beta_r"] for t in cal["history"]]
     assert plane[0]["y"] == pytest.approx([t["misfit"] for t in cal["history"]])
     title = browser.execute_script("return document.getElementById('cal-params').layout.title.text")
     assert title == "Misfit against beta_r"
-    assert len(trial_rows(browser)) == 2
+    curves = browser.execute_script("return document.getElementById('cal-best').data"
+                                    ".map(t => ({meta: t.meta, ymax: Math.max(...t.y)}))")
+    q = {(t["meta"].get("target"), t["meta"].get("case")): t["ymax"] for t in curves
+         if t["meta"]["curve"] == "deviatoric_stress"}
+    peak_kpa = max(TARGET["deviatoric_stress"]) / 1e3
+    assert q[(0, None)] == pytest.approx(peak_kpa) and q[(1, None)] == pytest.approx(2 * peak_kpa)
+    assert {case for _, case in q if case} == set(best["cases"]) and len(best["cases"]) == 2
+    rows = trial_rows(browser)
+    assert sorted(rows) == [0, 1]
+    assert "99 kPa" in rows[0].text and "200 kPa" in rows[0].text and len(rows[0].find_elements(By.TAG_NAME, "a")) == 2
+    section_shot(browser, "study-calibration-two-targets")
     assert not js_errors(browser)
 
 

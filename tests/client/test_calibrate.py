@@ -133,7 +133,7 @@ def test_client_calibration_gives_the_best_and_the_dataset(gl, calibrated, tmp_p
 
 
 def test_client_calibration_of_a_sweep_says_so(gl, stack):
-    study_id, _ = synthetic.seed_into(stack.env, "client-not-calibration", {"beta_r": [0.0, 0.2]})
+    study_id, _ = synthetic.seed_into(stack.env, "client-not-calibration", {"beta_r": [0.0, 0.2]}, {"seed": 4646})
     with pytest.raises(GrainlabError, match="is a sweep, not a calibration"):
         gl.calibration(study_id)
 

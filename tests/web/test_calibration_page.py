@@ -161,7 +161,7 @@ def test_one_free_parameter_and_two_targets(browser, stack):
 
 
 def test_a_sweep_page_has_no_calibration_section(browser, stack):
-    study_id, _ = synthetic.seed_into(stack.env, "web-not-calibration", {"beta_r": [0.0, 0.2]}, {"seed": 4343})
+    study_id, _ = synthetic.seed_into(stack.env, "web-not-calibration", {"beta_r": [0.0, 0.2]}, {"seed": 4545})
     open_page(browser, f"{stack.url}/studies/{study_id}")
     assert not browser.find_element(By.ID, "calibration").is_displayed()
     assert not browser.find_elements(By.CSS_SELECTOR, "#calibration .plot")

@@ -264,11 +264,12 @@ def _finish_calibration(client: Client, study: dict, args: argparse.Namespace) -
     sid, cal = study["id"], study.get("calibration") or {}
     code = EXIT_OK if study["state"] == "done" else EXIT_FAILED
     warnings = client.warnings(sid)
+    failure = StudyFailed(study, client.failures(sid)) if code != EXIT_OK else None
     if args.json:
-        _print_json({**study, "warnings": warnings})
+        _print_json({**study, "warnings": warnings, **({"failures": failure.failures} if failure else {})})
         return code
-    if code != EXIT_OK:
-        _err(str(StudyFailed(study, client.failures(sid))))
+    if failure:
+        _err(str(failure))
         if cal.get("reason"):
             _err(f"the calibration failed: {cal['reason']}")
     print(f"study {sid} {study['state']}: {cal.get('proposed', 0)} of {cal.get('trials', '?')} trials "

@@ -4,7 +4,6 @@
 const calibrationView = (() => {
   const AXIS = "axial_strain", CURVES = ["deviatoric_stress", "volumetric_strain"];
   const KPA = 1e-3;  // stresses are shown in kPa, as the comparison plots show them
-  const TARGET_COLOURS = ["#000000", "#8c564b", "#7f7f7f", "#bcbd22", "#17becf"];
   let drawnKey = "";
 
   const $ = (id) => document.getElementById(id);
@@ -113,8 +112,11 @@ const calibrationView = (() => {
   // The best trial's curves (one case per target) over the targets' curves: q on top, εv below.
   function drawBest(div, cal, spec, kind, curves) {
     const traces = [];
+    const many = spec.target.length > 1;
     spec.target.forEach((target, i) => {
-      const colour = TARGET_COLOURS[i % TARGET_COLOURS.length];
+      // one target: black points under a red line; several: one colour per target, its points and its case
+      const colour = many ? grainlab.palette[i % grainlab.palette.length] : "#000000";
+      const simColour = many ? colour : "#d62728";
       const label = target.label || `${fmt(target.confining_pressure_kpa)} kPa`;
       const caseId = cal.best ? cal.best.cases[i] : null, sim = caseId !== null && curves.get(caseId);
       CURVES.forEach((name, row) => {
@@ -126,7 +128,7 @@ const calibrationView = (() => {
         if (sim && sim[name]) traces.push({
           x: sim[AXIS].values, y: sim[name].values.map((v) => (v === null ? null : v * factor)), xaxis: "x", yaxis: axis,
           mode: "lines", type: "scatter", name: `trial ${cal.best.number} (case ${caseId}) at ${label}`,
-          legendgroup: `s${i}`, showlegend: row === 0, line: { color: i ? colour : "#d62728", width: 2 },
+          legendgroup: `s${i}`, showlegend: row === 0, line: { color: simColour, width: 2 },
           meta: { case: caseId, curve: name } });
       });
     });

@@ -166,3 +166,11 @@ def test_the_readme_python_lines_run(stack, calibrated, monkeypatch):
     exec(code.replace("(12)", f"({study_id})"), namespace)
     cal = namespace["cal"]
     assert isinstance(cal, CalibrationResult) and cal.best and cal.dataset.misfit.dims == ("trial",)
+
+
+def test_the_ready_calibration_study_validates_with_its_csv():
+    """studies/calibration-ticino-like.yaml names its CSV beside it (studies/targets/), read from any cwd."""
+    out = run("validate", str(ROOT / "studies" / "calibration-ticino-like.yaml"), url=f"http://127.0.0.1:{free_port()}",
+              cwd=ROOT / "docs")
+    assert out.returncode == 0, out.stderr
+    assert "30 trials × 1 target(s) = 30 case(s), free: friction_angle_deg, beta_r" in out.stdout

@@ -173,4 +173,4 @@ def test_the_ready_calibration_study_validates_with_its_csv():
     out = run("validate", str(ROOT / "studies" / "calibration-ticino-like.yaml"), url=f"http://127.0.0.1:{free_port()}",
               cwd=ROOT / "docs")
     assert out.returncode == 0, out.stderr
-    assert "30 trials × 1 target(s) = 30 case(s), free: friction_angle_deg, beta_r" in out.stdout
+    assert "16 trials × 1 target(s) = 16 case(s), free: friction_angle_deg, beta_r" in out.stdout

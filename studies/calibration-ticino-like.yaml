@@ -21,6 +21,6 @@ calibrate:
       stress_unit: kPa
       strain_unit: "%"
   match: {deviatoric_stress: 1.0}
-  trials: 30
+  trials: 16
   parallel: 2
   method: tpe

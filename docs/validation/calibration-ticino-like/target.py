@@ -7,7 +7,7 @@ friction angle 41.8°, so a peak q = 2 sin φ / (1 − sin φ) σ3 = 4.00 σ3 = 
 * up to the peak, q = q_p (2x − x²) with x = ε_a / 5 %: it rises from 0 with slope 2 q_p / 5 %
   and reaches q_p at 5 % with zero slope;
 * after it, q eases towards 0.8 q_p with a decay length of 5 % of strain (post-peak softening);
-* every 0.5 % of strain from 0 to 15 %.
+* every 0.5 % of strain from 0 to 10 % (twice the peak strain: the peak and the start of the softening).
 
     python3 docs/validation/calibration-ticino-like/target.py > studies/targets/ticino-like-99kpa.csv
 """
@@ -33,6 +33,6 @@ def q_kpa(strain: float) -> float:
 if __name__ == "__main__":
     print("# Ticino-like drained triaxial test at 99 kPa, from the seed paper's text (target.py)")
     print("axial_strain_percent,deviatoric_stress_kpa")
-    for i in range(31):
+    for i in range(21):
         e = 0.005 * i
         print(f"{100 * e:.1f},{q_kpa(e):.2f}")

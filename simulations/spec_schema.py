@@ -23,8 +23,8 @@ REF = "#/components/schemas/{model}"
 def study_spec_schemas(max_cases: int = DEFAULT_MAX_CASES) -> dict[str, dict[str, Any]]:
     """Named schemas (OpenAPI components): ``StudySpec``, a union on ``kind``, and what it refers to."""
     plain = StudySpec.model_json_schema(ref_template=REF)
-    plain.pop("$defs", None)
-    out: dict[str, dict[str, Any]] = {}
+    # the nested models the plain spec refers to (the calibrate block's); its own Sweep is replaced by kind
+    out: dict[str, dict[str, Any]] = {name: d for name, d in plain.pop("$defs", {}).items() if name != "Sweep"}
     mapping = {}
     for name, kind in KINDS.items():
         title = name.capitalize()

@@ -55,6 +55,14 @@ def add_trial(*, session: Session, study: Study, number: int, values: dict[str, 
     return trial, added
 
 
+def refused_trial(*, session: Session, study: Study, number: int, values: dict[str, Any], reason: str) -> Trial:
+    """Store trial ``number`` as failed without cases: its values make no valid case."""
+    trial = Trial(study_id=study.id, number=number, params=values, state="failed", parts=[], reason=reason)
+    session.add(trial)
+    session.flush()
+    return trial
+
+
 def score(*, session: Session, trial: Trial, state: str, misfit: float | None = None,
           parts: list[Any] | None = None, reason: str | None = None) -> bool:
     """Record a trial's state and score; True when anything changed."""

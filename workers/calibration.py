@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 import redis
+from pydantic import ValidationError
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 
@@ -93,7 +94,12 @@ def _advance_once(study_id: int) -> tuple[list[int], bool]:
             number = len(trials)
             values = propose(cal, kind, trials, number)
             raws = calib.trial_cases(cal, spec.base, values)
-            models = [kind.validate(raw) for raw in raws]
+            try:
+                models = [kind.validate(raw) for raw in raws]
+            except ValidationError as exc:  # values the bounds allow but the base refuses: a failed trial
+                trials.append(trial_store.refused_trial(session=session, study=study, number=number, values=values,
+                                                        reason=f"its cases are not valid: {_first_error(exc)}"))
+                continue
             points = [{"trial": number, **values,
                        **({calib.PRESSURE: raw[calib.PRESSURE]} if len(raws) > 1 else {})} for raw in raws]
             trial, added = trial_store.add_trial(session=session, study=study, number=number, values=values,
@@ -110,11 +116,18 @@ def _advance_once(study_id: int) -> tuple[list[int], bool]:
         return new, again
 
 
+def _first_error(exc: ValidationError) -> str:
+    err = exc.errors()[0]
+    return f"{'.'.join(str(p) for p in err['loc']) or 'case'}: {err['msg']}"[:500]
+
+
 def _score(session, cal: calib.Calibrate, trial: Trial, cases: list[Case]) -> None:
     """A trial's state from its cases; its misfit once they are all done."""
     states = [c.state for c in cases]
     if trial.state == "cancelled" and not all(s == "done" for s in states):
         return  # cancelled with its study: stays so unless its cases were retried to the end
+    if not cases and trial.state == "failed":
+        return  # refused before it had cases (trial_store.refused_trial)
     if not cases or any(s not in FINISHED for s in states):
         trial_store.score(session=session, trial=trial, state="running")
     elif "failed" in states or "cancelled" in states:

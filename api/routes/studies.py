@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
@@ -27,6 +28,7 @@ from ..schemas import CancelResult, CasePage, ErrorBody, Preview, StudyCreated, 
 from ..submission import BadSpec, parse_body, store_study, validate_spec
 from ..views import case_public, study_public
 
+log = logging.getLogger("grainlab.api")
 router = APIRouter(prefix="/api/studies", tags=["studies"], dependencies=[Depends(require_read)])
 
 SPEC_BODY = {"requestBody": {"required": True, "content": {
@@ -71,7 +73,10 @@ def _store_and_queue(session, spec, cases) -> StudyCreated:
     study = store_study(session=session, spec=spec, cases=cases)
     session.commit()  # the database is the record: queue only what is committed
     if study.calibration_state is not None:  # its first trials are proposed (and queued) now
-        calibration.advance(study.id)
+        try:
+            calibration.advance(study.id)
+        except Exception:  # noqa: BLE001 - the study is stored: the workers' sweeper proposes them later
+            log.exception("calibration %s: no first trials at submission", study.id)
         session.expire_all()
     else:
         dispatch.dispatch_or_defer({c.id for c in study.cases})

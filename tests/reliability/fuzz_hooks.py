@@ -3,7 +3,8 @@
 A study body can satisfy the published JSON schema and still break a rule JSON Schema cannot state:
 zip lists of equal lengths, the case limit, cases identical once defaults are filled, replicate
 seeds past the largest seed, a kind's cross-field rules (an impact layer's particle count, a
-triaxial box that cannot hold its grains at their radius).
+triaxial box that cannot hold its grains at their radius), and a calibrate block's rules between its
+parts and the kind.
 For the two study operations the stock ``positive_data_acceptance`` is replaced by this check: a
 schema-valid body is accepted, or refused only for one of those rules, by name. Any other 422 means the schema and the validator disagree.
 """
@@ -15,6 +16,13 @@ import schemathesis
 STUDY_BODIES = {"POST /api/studies", "POST /api/studies/preview"}
 RULES_BEYOND_THE_SCHEMA = {"too_many_cases", "zip_lengths", "sweep_duplicate", "value_error", "replicate_seed",
                            "box_does_not_fit",
+                           # a calibrate block's cross-field rules (simulations/calibration.py): free names and
+                           # bounds against the kind's parameters, matched names against the targets, a target's
+                           # curves (equal lengths, increasing strain, a CSV that parses and is not a file name)
+                           "calibrate_kind", "calibrate_sweep", "calibrate_replicates", "free_unknown",
+                           "free_pressure", "free_bounds", "free_in_base", "pressure_in_base", "match_unknown",
+                           "match_missing", "target_unmatched", "scalar_unknown", "target_duplicate",
+                           "strain_short", "target_curves",
                            "too_many_errors"}  # the count of errors past the first 50
 
 

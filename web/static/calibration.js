@@ -40,7 +40,7 @@ const calibrationView = (() => {
     if (cal.importance) {
       const parts = Object.entries(cal.importance).sort((a, b) => b[1] - a[1])
         .map(([k, v]) => `${k} ${Math.round(100 * v)} %`);
-      imp.textContent = `Parameter importance (share of the misfit's variance): ${parts.join(", ")}.`;
+      imp.textContent = `Parameter importance (Optuna's PED-ANOVA, shares summing to 100 %): ${parts.join(", ")}.`;
     } else {
       imp.textContent = cal.state === "done" ? "No parameter importance (too few scored trials)."
         : "The parameter importance is computed once every trial has run.";

@@ -6,15 +6,13 @@ import json
 import math
 from typing import Any
 
-import redis
 import yaml
 from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
-from core.fleet import fleet_yade_version
 from simulations.study import SAFE_LOADER, StudySpec, expand, load_yaml
 from storage.models import Study
-from storage.provenance import UNKNOWN
+from storage.provenance import expected_yade_version
 from storage.studies import create_study
 
 
@@ -90,16 +88,6 @@ def validate_spec(data: dict[str, Any], *, max_cases: int) -> tuple[StudySpec, l
     """The validated spec and its cases; raises ValidationError with locations into the spec."""
     spec = StudySpec.model_validate(data)
     return spec, expand(spec, max_cases=max_cases)
-
-
-def expected_yade_version() -> str:
-    """The YADE version a submitted case is hashed with: the fleet's (core.fleet.fleet_yade_version), or
-    ``unknown`` before any worker has reported one or while Redis does not answer (the worker that runs
-    the case files it under its own version then)."""
-    try:
-        return fleet_yade_version() or UNKNOWN
-    except redis.RedisError:
-        return UNKNOWN
 
 
 def store_study(*, session: Session, spec: StudySpec, cases: list, yade_version: str | None = None) -> Study:

@@ -21,6 +21,20 @@ REFERENCES = ("Lingran Zhang, Stéphane Lambert, François Nicot, Franck Bourrie
 UNKNOWN = "unknown"
 
 
+def expected_yade_version() -> str:
+    """The YADE version a new case is hashed with: the fleet's (core.fleet.fleet_yade_version), or
+    ``unknown`` before any worker has reported one or while Redis does not answer (the worker that runs
+    the case files it under its own version then)."""
+    import redis
+
+    from core.fleet import fleet_yade_version
+
+    try:
+        return fleet_yade_version() or UNKNOWN
+    except redis.RedisError:
+        return UNKNOWN
+
+
 def history(what: str) -> str:
     """One CF ``history`` line: when (UTC), by which grainlab, and what was done."""
     return f"{datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ} grainlab {grainlab_version()}: {what}"

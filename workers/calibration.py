@@ -26,7 +26,7 @@ from storage import results
 from storage import trials as trial_store
 from storage.db import session_scope
 from storage.models import FINISHED, Case, Study, Trial
-from storage.provenance import UNKNOWN
+from storage.provenance import expected_yade_version
 
 from . import dispatch
 
@@ -83,11 +83,11 @@ def _advance_once(study_id: int) -> tuple[list[int], bool]:
         running = sum(t.state == "running" for t in trials)
         if len(trials) >= cal.trials or study.cancel_requested:
             if not running:
-                _conclude(study, trials)
+                _conclude(study, cal, trials)
             return [], False
         parallel = cal.parallel or _fleet_slots()
         kind = get_kind(study.kind)
-        yade_version = _expected_yade_version()
+        yade_version = expected_yade_version()
         new: list[int] = []
         again = False
         while running < parallel and len(trials) < cal.trials:
@@ -150,7 +150,7 @@ def _curves(case: Case) -> dict[str, Any]:
     return {name: ds[name].values for name in (calib.AXIS, *calib.CURVES) if name in ds}
 
 
-def _conclude(study: Study, trials: list[Trial]) -> None:
+def _conclude(study: Study, cal: calib.Calibrate, trials: list[Trial]) -> None:
     """Every trial proposed has ended: the calibration is done, or failed when no trial scored."""
     if study.cancel_requested:
         study.calibration_state = "cancelled"
@@ -159,7 +159,7 @@ def _conclude(study: Study, trials: list[Trial]) -> None:
     info = dict(study.calibration_info or {})
     if done:
         study.calibration_state = "done"
-        info["importance"] = importance(StudySpec.model_validate(study.spec).calibrate, get_kind(study.kind), trials)
+        info["importance"] = importance(cal, get_kind(study.kind), trials)
     else:
         reasons = sorted({t.reason or "no reason given" for t in trials})
         study.calibration_state = "failed"
@@ -173,13 +173,6 @@ def _fleet_slots() -> int:
         return fleet.fleet_slots() or DEFAULT_PARALLEL
     except redis.RedisError:
         return DEFAULT_PARALLEL
-
-
-def _expected_yade_version() -> str:
-    try:
-        return fleet.fleet_yade_version() or UNKNOWN
-    except redis.RedisError:
-        return UNKNOWN
 
 
 # ---------- the optimiser ----------

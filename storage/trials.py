@@ -22,25 +22,25 @@ def running_calibration_of(*, session: Session, case_id: int) -> int | None:
                           .where(Case.id == case_id, Study.calibration_state == "running"))
 
 
-def trial_case_ids(*, session: Session, study_id: int) -> dict[int, list[int]]:
-    """Each trial's case ids (by trial number)."""
-    out: dict[int, list[int]] = {}
-    for case_id, point in session.execute(select(Case.id, Case.point).where(Case.study_id == study_id)
-                                          .order_by(Case.id)):
+def _by_trial(rows) -> dict[int, list]:
+    """(item, point) rows grouped by the point's trial number, in row order; rows without one are left out."""
+    out: dict[int, list] = {}
+    for item, point in rows:
         number = (point or {}).get("trial")
         if isinstance(number, int):
-            out.setdefault(number, []).append(case_id)
+            out.setdefault(number, []).append(item)
     return out
+
+
+def trial_case_ids(*, session: Session, study_id: int) -> dict[int, list[int]]:
+    """Each trial's case ids (by trial number), reading ids and points alone."""
+    return _by_trial(session.execute(select(Case.id, Case.point).where(Case.study_id == study_id).order_by(Case.id)))
 
 
 def trial_cases(*, session: Session, study_id: int) -> dict[int, list[Case]]:
     """Each trial's cases (by trial number), in target order."""
-    out: dict[int, list[Case]] = {}
-    for case in session.scalars(select(Case).where(Case.study_id == study_id).order_by(Case.id)):
-        number = (case.point or {}).get("trial")
-        if isinstance(number, int):
-            out.setdefault(number, []).append(case)
-    return out
+    cases = session.scalars(select(Case).where(Case.study_id == study_id).order_by(Case.id))
+    return _by_trial((case, case.point) for case in cases)
 
 
 def add_trial(*, session: Session, study: Study, number: int, values: dict[str, Any], cases: list[BaseModel],

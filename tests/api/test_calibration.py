@@ -7,7 +7,6 @@ import copy
 import json
 
 import pytest
-from fastapi.testclient import TestClient
 
 STRAIN = [0.0, 0.005, 0.01, 0.02, 0.03]
 TARGET = {"confining_pressure_kpa": 99,
@@ -17,14 +16,6 @@ SPEC = {"name": "cal-api", "kind": "triaxial", "base": {"n_particles": 300},
         "calibrate": {"free": {"friction_angle_deg": [20, 50], "beta_r": [0, 1]},
                       "target": [TARGET, {**TARGET, "confining_pressure_kpa": 300}],
                       "match": {"deviatoric_stress": 1, "volumetric_strain": 0.5}, "trials": 6, "parallel": 2}}
-
-
-@pytest.fixture
-def client(settings_env):
-    from api.main import create_app
-
-    with TestClient(create_app()) as c:
-        yield c
 
 
 def test_a_calibration_starts_with_parallel_trials_one_case_per_target(client, auth):

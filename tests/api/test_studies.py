@@ -11,14 +11,6 @@ SPEC = {"name": "api-test", "kind": "triaxial", "base": {"n_particles": 300},
         "sweep": {"grid": {"beta_r": [0, 0.2], "confining_pressure_kpa": [99, 200]}}}
 
 
-@pytest.fixture
-def client(settings_env):
-    from api.main import create_app
-
-    with TestClient(create_app()) as c:
-        yield c
-
-
 def test_submit_expands_the_sweep_and_lists_cases(client, auth):
     r = client.post("/api/studies", json=SPEC, headers=auth)
     assert r.status_code == 201, r.text

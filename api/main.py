@@ -15,6 +15,7 @@ from sqlalchemy.exc import DataError
 from core import __version__
 from core.config import get_settings
 from core.redact import UrlTokens
+from storage.db import UNREACHABLE, why_unreachable
 from storage.files import StorageError
 
 from .authlimit import AuthFailureLimit
@@ -23,6 +24,7 @@ from .errors import request_validation_handler
 from .hosts import ForwardedHeaders, TrustedHosts
 from .middleware import BodyLimit, SameOriginWrites, SecurityHeaders
 from .openapi import document
+from .ratelimit import SharedLimits
 from .routes import cases, meta, specimens, studies
 
 
@@ -33,7 +35,8 @@ def create_app() -> FastAPI:
                   docs_url=None, redoc_url=None, lifespan=_lifespan,  # web.docs serves the docs
                   description="Parameter studies of DEM granular tests (YADE, rolling resistance).")
     # Outermost last: every answer (a 403 or 413 included) carries the security headers.
-    app.add_middleware(AuthFailureLimit, per_min=settings.auth_failures_per_min)
+    app.state.limits = SharedLimits(settings.redis_url, settings.queue)
+    app.add_middleware(AuthFailureLimit, per_min=settings.auth_failures_per_min, limits=app.state.limits)
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(SameOriginWrites, allowed=tuple(settings.allowed_origins.split(",")))
     app.add_middleware(TrustedHosts, allowed=settings.allowed_hosts)
@@ -43,6 +46,8 @@ def create_app() -> FastAPI:
     app.add_exception_handler(OverflowError, _out_of_range)
     app.add_exception_handler(DataError, _out_of_range)
     app.add_exception_handler(StorageError, _refused_path)
+    for unreachable in UNREACHABLE:
+        app.add_exception_handler(unreachable, _database_unreachable)
     app.add_exception_handler(405, _method_not_allowed)
     app.include_router(meta.router)
     app.include_router(studies.router)
@@ -109,6 +114,14 @@ def _documented_methods(paths: dict, path: str) -> list[str]:
         if re.fullmatch(re.sub(r"\\\{[^}]+\\\}", "[^/]+", re.escape(template)), path):
             return sorted(m.upper() for m in operations)
     return []
+
+
+async def _database_unreachable(_request, exc: Exception) -> JSONResponse:
+    """The database cannot be reached (its host cut off, say): 503 with a time to try again, not a 500;
+    nothing was written (the request's transaction rolled back)."""
+    logging.getLogger("grainlab.api").warning("the database is unreachable: %s", why_unreachable(exc))
+    return JSONResponse({"detail": "the database is unreachable; try again shortly"}, status_code=503,
+                        headers={"Retry-After": "5"})
 
 
 async def _refused_path(_request, exc: Exception) -> JSONResponse:

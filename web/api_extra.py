@@ -16,9 +16,10 @@ import yaml
 from fastapi import APIRouter, Depends, HTTPException
 
 from core.config import ROOT
+from simulations.calibration import inline_targets
 from simulations.study import StudySpec, load_yaml
 
-STUDIES_DIR = ROOT / "studies"
+STUDIES_DIR = ROOT / "studies"  # the checkout's; an installed grainlab ships them as package data there
 SUFFIXES = (".yaml", ".yml", ".json")
 
 
@@ -41,11 +42,12 @@ def _whitelist() -> dict[str, Path]:
 
 
 def _load(path: Path) -> dict[str, Any]:
+    """The study file as the API takes it: a calibration's csv files (named beside it) read in."""
     text = path.read_text(encoding="utf-8")
     data = json.loads(text) if path.suffix.lower() == ".json" else load_yaml(text)
     if not isinstance(data, dict):
         raise ValueError("not a study spec")
-    return data
+    return inline_targets(data, path.parent)
 
 
 def _count(data: dict[str, Any]) -> int | None:

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, Header, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import FileResponse, Response, StreamingResponse
+from fastapi.responses import FileResponse, Response
 from pydantic import ValidationError
+from sse_starlette import EventSourceResponse
 
 from simulations.study import count_cases
 from storage import cases as case_store
@@ -20,10 +20,11 @@ from storage.db import session_scope
 from storage.studies import case_counts, get_study, list_studies, study_version
 from workers import calibration, dispatch
 
-from ..cache import VersionedCache
+from .. import events
+from ..cache import VersionedCache, etag, not_modified, versioned_response
 from ..deps import Offset, SessionDep, SettingsDep, StudyId, WriteToken, require_read
-from ..ratelimit import limit_previews, limit_submissions
 from ..errors import field_errors, unprocessable
+from ..ratelimit import limit_previews, limit_submissions
 from ..schemas import CancelResult, CasePage, ErrorBody, Preview, StudyCreated, StudyPage, StudyPublic
 from ..submission import BadSpec, parse_body, store_study, validate_spec
 from ..views import case_public, study_public
@@ -127,30 +128,36 @@ def _study(session, study_id: int):
 
 
 _study_bodies = VersionedCache()
+NOT_MODIFIED = {304: {"description": "Unchanged since the `ETag` given in `If-None-Match`; no body"}}
 
 
-@router.get("/{study_id:int}", response_model=StudyPublic, responses={404: {"model": ErrorBody}})  # not /preview
-async def study(study_id: StudyId) -> Response:
-    """A study's state, counts of cases by state and progress 0..1."""
+@router.get("/{study_id:int}", response_model=StudyPublic,  # not /preview
+            responses={404: {"model": ErrorBody}, **NOT_MODIFIED})
+async def study(study_id: StudyId, request: Request) -> Response:
+    """A study's state, counts of cases by state and progress 0..1; its `ETag` is the study's version."""
     # What every dashboard and client polls. It runs on the event loop, not in the thread
     # pool: its queries are two primary-key/index lookups (well under a millisecond), and
     # the thread-pool round trips of a sync route and session dependency cost more than
     # the work itself (bench/README.md, "The API under load").
-    def build() -> bytes:  # 404 when there is no such study (nothing is cached then)
-        return public_study(session, _study(session, study_id)).model_dump_json().encode()
-
     with session_scope() as session:
-        body = _study_bodies.get_or_build(study_id, study_version(session=session, study_id=study_id), build)
-    return Response(body, media_type="application/json")
+        version = study_version(session=session, study_id=study_id)
+        if version is None:
+            _study(session, study_id)  # 404
+
+        def build() -> bytes:
+            return public_study(session, _study(session, study_id)).model_dump_json().encode()
+
+        return versioned_response(request, etag("study", study_id, version),
+                                  lambda: _study_bodies.get_or_build(study_id, version, build))
 
 
 _case_pages = VersionedCache(size=32)  # pages of up to 1000 cases, about 1 MB each
 
 
-@router.get("/{study_id}/cases", response_model=CasePage, responses={404: {"model": ErrorBody}})
-async def study_cases(study_id: StudyId, offset: Offset = 0,
+@router.get("/{study_id}/cases", response_model=CasePage, responses={404: {"model": ErrorBody}, **NOT_MODIFIED})
+async def study_cases(study_id: StudyId, request: Request, offset: Offset = 0,
                       limit: Annotated[int, Query(ge=1, le=1000)] = 1000) -> Response:
-    """A study's cases: parameters, state, progress and summary scalars."""
+    """A study's cases: parameters, state, progress and summary scalars; its `ETag` is the study's version."""
     # Serializing 1000 cases takes ~0.1 s: done once per change of the study, in a thread.
     def build() -> bytes:
         with session_scope() as session:
@@ -161,12 +168,17 @@ async def study_cases(study_id: StudyId, offset: Offset = 0,
 
     with session_scope() as session:
         version = study_version(session=session, study_id=study_id)
+        if version is None:
+            _study(session, study_id)  # 404
     key = (study_id, offset, limit)
+    tag = etag("cases", *key, version)
+    if not_modified(request, tag):
+        return versioned_response(request, tag, bytes)
     body = _case_pages.get(key, version)
     if body is None:
         body = await asyncio.to_thread(build)
         _case_pages.put(key, version, body)
-    return Response(body, media_type="application/json")
+    return versioned_response(request, tag, lambda: body)
 
 
 @router.get("/{study_id}/dataset.nc", response_class=FileResponse,
@@ -207,52 +219,22 @@ def cancel_study(study_id: StudyId, session: SessionDep, _token: WriteToken):
     return CancelResult(cancelled=case_store.cancel(session=session, study_id=study_id))
 
 
-@router.get("/{study_id}/events", response_class=StreamingResponse,
-            responses={200: {"content": {"text/event-stream": {}}}, 404: {"model": ErrorBody}})
-async def study_events(study_id: StudyId, session: SessionDep):
-    """Server-sent events: the study (event 'study') and each changed case (event 'case')."""
+@router.get("/{study_id}/events", response_class=EventSourceResponse,
+            responses={200: {"content": {"text/event-stream": {}}}, 400: {"model": ErrorBody},
+                       404: {"model": ErrorBody}})
+def study_events(study_id: StudyId, session: SessionDep,
+                 last_event_id: Annotated[str | None, Header(description=(
+                     "The id of the last event received: the stream resumes after it (api/events.py)"))] = None):
+    """Server-sent events: the study (event 'study') and each changed case (event 'case'), then 'end'."""
+    try:
+        since = events.parse_event_id(last_event_id)
+    except events.BadEventId as exc:
+        raise HTTPException(400, str(exc)) from None
     _study(session, study_id)
     session.close()
 
-    seen: dict[int, tuple] = {}
-    last_version: list = [None]
+    def study_json(s) -> dict:
+        return public_study(s, get_study(session=s, study_id=study_id)).model_dump(mode="json")
 
-    def poll() -> tuple[list[dict], dict | None]:
-        """The cases changed since the last poll and the study; nothing (one index lookup)
-        while no case has changed."""
-        with session_scope() as s:
-            version = study_version(session=s, study_id=study_id)
-            if version == last_version[0]:
-                return [], None
-            last_version[0] = version
-            public = public_study(s, get_study(session=s, study_id=study_id))
-            changed = []
-            for case in case_store.list_cases(session=s, study_id=study_id)[0]:
-                mark = (case.state, round(case.progress, 3))
-                if seen.get(case.id) != mark:
-                    seen[case.id] = mark
-                    changed.append(case_public(case).model_dump(mode="json"))
-        return changed, public.model_dump(mode="json")
-
-    async def stream():
-        last_study = None
-        while True:
-            changed, study_json = await asyncio.to_thread(poll)
-            for item in changed:
-                yield f"event: case\ndata: {json.dumps(item)}\n\n"
-            if study_json is None:  # nothing changed
-                yield ": keep-alive\n\n"
-                await asyncio.sleep(1.0)
-                continue
-            if study_json != last_study:
-                last_study = study_json
-                yield f"event: study\ndata: {json.dumps(study_json)}\n\n"
-            if study_json["state"] in ("done", "failed", "cancelled"):
-                yield "event: end\ndata: {}\n\n"
-                return
-            yield ": keep-alive\n\n"
-            await asyncio.sleep(1.0)
-
-    return StreamingResponse(stream(), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
-
+    stream = events.StudyStream(study_id, since, study_json)
+    return EventSourceResponse(stream.events(), sep="\n")

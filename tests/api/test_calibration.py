@@ -7,6 +7,10 @@ import copy
 import json
 
 import pytest
+from sqlalchemy import select, update
+
+from storage.db import session_scope
+from storage.models import Case, Study
 
 STRAIN = [0.0, 0.005, 0.01, 0.02, 0.03]
 TARGET = {"confining_pressure_kpa": 99,
@@ -106,3 +110,28 @@ def test_nan_in_a_yaml_target_is_refused(client, auth):
             "      curves: {axial_strain: [0, 0.01, 0.02], deviatoric_stress: [0, .nan, 1e5]}\n")
     r = client.post("/api/studies", content=text, headers={**auth, "Content-Type": "application/yaml"})
     assert r.status_code == 422 and "NaN" in r.text, r.text
+
+
+def test_the_study_list_filters_a_calibration_by_its_own_state(client, auth):
+    study_id = client.post("/api/studies", json=SPEC, headers=auth).json()["id"]
+
+    def listed(state: str) -> bool:
+        r = client.get("/api/studies", params={"state": state})
+        assert r.status_code == 200, r.text
+        return study_id in [s["id"] for s in r.json()["items"]]
+
+    assert listed("queued") and not listed("running")
+    # a calibration finished with one failed trial: done, though its cases alone would say failed
+    with session_scope() as session:
+        cases = session.scalars(select(Case).where(Case.study_id == study_id).order_by(Case.id)).all()
+        session.execute(update(Case).where(Case.id == cases[0].id).values(state="failed"))
+        session.execute(update(Case).where(Case.id.in_([c.id for c in cases[1:]])).values(state="done"))
+        session.execute(update(Study).where(Study.id == study_id).values(calibration_state="done"))
+    assert client.get(f"/api/studies/{study_id}").json()["state"] == "done"
+    assert listed("done") and not listed("failed") and not listed("queued")
+    # still proposing after those trials: running, as the study itself says
+    with session_scope() as session:
+        session.execute(update(Study).where(Study.id == study_id).values(calibration_state="running"))
+    assert client.get(f"/api/studies/{study_id}").json()["state"] == "running"
+    assert listed("running") and not listed("done") and not listed("failed")
+

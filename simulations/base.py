@@ -76,6 +76,26 @@ def renewal_steps(default: int, during: str, more: str = "") -> Any:
         f"only; 0: none.{more} bench/README.md, \"Cost growth\"."))
 
 
+# the paper's mean grain radius (section 4.1; Table 1's β_r was calibrated on it)
+PAPER_MEAN_RADIUS_M = 0.1
+# under rolling_law 'paper' the effective alphaKr is β_r × the radius: grains this factor or more from the
+# paper's get a rolling stiffness that many times the paper's for the same β_r, which is warned
+ROLLING_SCALE_FACTOR = 2.0
+
+
+def rolling_scale_warnings(params: dict[str, Any]) -> list[str]:
+    """A warning when the `paper` rolling law's effective alphaKr = β_r·r̄ is far from what the paper ran."""
+    if params.get("rolling_law", "paper") != "paper" or not params.get("beta_r") or "mean_radius_m" not in params:
+        return []
+    radius, beta = float(params["mean_radius_m"]), float(params["beta_r"])
+    factor = radius / PAPER_MEAN_RADIUS_M
+    if 1 / ROLLING_SCALE_FACTOR < factor < ROLLING_SCALE_FACTOR:
+        return []
+    return [f"rolling_law 'paper' scales the rolling stiffness with the grain size: mean_radius_m {radius:g} m "
+            f"gives alphaKr = beta_r·r = {beta * radius:.3g}, {factor:.3g} times the {beta * PAPER_MEAN_RADIUS_M:.3g} "
+            f"the same beta_r gives the paper's {PAPER_MEAN_RADIUS_M:g} m grains (simulations/ROLLING_LAW.md)"]
+
+
 class MaterialParams(BaseModel):
     """The contact law and grains shared by every case kind (paper's Table 1 as defaults)."""
 
@@ -97,8 +117,14 @@ class MaterialParams(BaseModel):
                                    json_schema_extra=unit("1", "K^s/K^n"))
     friction_angle_deg: float = Field(45.0, ge=0.0, le=89.0, description="Contact friction angle.",
                                       json_schema_extra=unit("degree", "φ"))
-    beta_r: float = Field(0.2, ge=0.0, le=10.0, description="Rolling stiffness coefficient (eq. 7).",
-                          json_schema_extra=unit("1", "β_r"))
+    beta_r: float = Field(
+        0.2, ge=0.0, le=10.0, json_schema_extra=unit("1", "β_r"),
+        description="Rolling stiffness coefficient (eq. 7). Under rolling_law 'paper' each grain gets YADE's "
+                    "alphaKr = β_r × its radius in metres (eq. 8 rolls by a length, not an angle), so the same "
+                    "β_r gives larger grains a stiffer rolling resistance: the paper's 0.2 was calibrated on "
+                    "grains of 0.1 m mean radius, and a case whose grains are far from that size is warned. "
+                    "Under 'yade' β_r is YADE's dimensionless alphaKr, whatever the grain size. "
+                    "simulations/ROLLING_LAW.md.")
     rolling_law: Literal["paper", "yade"] = Field(
         "paper", description="'paper': β_r as eqs 6-8 define it; 'yade': β_r passed as YADE's alphaKr.")
     damping: float = Field(0.2, ge=0.0, le=0.9, description="Local (non-viscous) damping of the integrator.",
@@ -136,10 +162,10 @@ class CaseKind:
 
     def with_derived(self, attrs: dict[str, Any], arrays: dict[str, Any], params: dict[str, Any]) -> dict[str, Any]:
         """A run's scalars ``attrs`` with what ``derive`` computes from its ``arrays`` put in: in place of the
-        script's of the same name, a value left out removed, its warnings after the script's."""
-        if self.derive is None:
-            return dict(attrs)
-        values, warnings = self.derive(arrays, params)
+        script's of the same name, a value left out removed, its warnings and those of the parameters
+        (rolling_scale_warnings) after the script's."""
+        values, warnings = self.derive(arrays, params) if self.derive is not None else ({}, [])
+        warnings = [*warnings, *rolling_scale_warnings(params)]
         out = {k: v for k, v in attrs.items() if not (k in values and values[k] is None)}
         out.update({k: v for k, v in values.items() if v is not None})
         if warnings:

@@ -9,7 +9,9 @@ Proposing trials (the optimiser) and storing them belong to workers/ and storage
 from __future__ import annotations
 
 import math
+import os
 import re
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -344,3 +346,41 @@ def parse_csv(text: str, stress_factor: float, strain_factor: float) -> dict[str
         del columns["volumetric_strain"]
     factors = {AXIS: strain_factor, "deviatoric_stress": stress_factor, "volumetric_strain": strain_factor}
     return {name: [v * factors[name] for v in values] for name, values in columns.items()}
+
+
+UNIT_KEYS = ("stress_unit", "strain_unit")  # a target's units of its csv file, in the study file beside csv
+UNITS_HELP = "stress_unit: Pa, kPa or MPa; strain_unit: 1 or %"
+
+
+def inline_targets(data: dict[str, Any], folder: str | os.PathLike[str]) -> dict[str, Any]:
+    """The spec with each calibration target whose ``csv`` names a file (relative to ``folder``, the
+    study file's) given that file's text and its units instead, as the API takes it:
+    ``csv: {text, stress_unit, strain_unit}``; the units come from the target's own ``stress_unit``
+    and ``strain_unit`` keys, which are then removed. ValueError naming the target if one is missing
+    or the file cannot be read. The input is not changed."""
+    block = data.get("calibrate")
+    if not isinstance(block, dict) or not isinstance(block.get("target"), list):
+        return data
+    targets = []
+    for i, target in enumerate(block["target"]):
+        if not isinstance(target, dict) or not isinstance(target.get("csv"), str):
+            targets.append(target)
+            continue
+        where = f"calibrate.target.{i}"
+        if "confining_pressure_kpa" in target:
+            where += f" (confining_pressure_kpa {target['confining_pressure_kpa']})"
+        missing = [k for k in UNIT_KEYS if target.get(k) in (None, "")]
+        if missing:
+            raise ValueError(f"{where}: csv {target['csv']!r} needs {' and '.join(missing)} beside it, the units "
+                             f"of its columns ({UNITS_HELP})")
+        path = Path(folder) / target["csv"]
+        try:
+            text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's BOM is no part of the header
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{where}: cannot read the csv file {path}: {getattr(exc, 'strerror', None) or exc}") \
+                from None
+        inlined = {k: v for k, v in target.items() if k not in UNIT_KEYS}
+        # YAML reads `strain_unit: 1` as a number; the API's units are strings
+        inlined["csv"] = {"text": text, **{k: str(target[k]) for k in UNIT_KEYS}}
+        targets.append(inlined)
+    return {**data, "calibrate": {**block, "target": targets}}

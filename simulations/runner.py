@@ -50,7 +50,7 @@ def request_stop(output_dir: Path) -> None:
 def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, specimen_path: Path,
               output_dir: Path, threads: int = 1, checkpoint_dir: Path | None = None,
               checkpoint_interval_s: float = CHECKPOINT_INTERVAL_S,
-              checkpoint_max_share: float = CHECKPOINT_MAX_SHARE) -> Path:
+              checkpoint_max_share: float = CHECKPOINT_MAX_SHARE, checkpoint_keep: bool = False) -> Path:
     """Write the child's job file into ``output_dir`` and return its path.
 
     It carries every parameter of the kind's model, validated (a dict is validated here, so
@@ -63,7 +63,10 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     are where and how often (wall time) a run saves its state to resume from; the kind's
     physics_version goes along so a checkpoint of another physics is never resumed. Both are
     execution settings, not parameters: writing a checkpoint does not move a figure
-    (simulations/TRIAXIAL.md, "Checkpoints").
+    (simulations/TRIAXIAL.md, "Checkpoints"). checkpoint_keep: the run leaves its checkpoints when it
+    ends with a result, for the caller to remove once it has stored it (a worker does: a cut-off
+    attempt's child must not remove what its replacement resumes from, docs/cluster.md); else the
+    run removes them itself.
     """
     if mode not in ("prepare", "run"):
         raise ValueError(f"mode must be prepare or run, not {mode!r}")
@@ -74,7 +77,7 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
            "threads": int(threads),  # command()'s -j: the child checks the two agree
            "checkpoint_dir": "" if checkpoint_dir is None else str(checkpoint_dir),
            "checkpoint_interval_s": float(checkpoint_interval_s), "checkpoint_max_share": float(checkpoint_max_share),
-           "physics_version": kind.physics_version}
+           "checkpoint_keep": bool(checkpoint_keep), "physics_version": kind.physics_version}
     if not job["checkpoint_interval_s"] > 0:
         raise ValueError(f"checkpoint_interval_s must be > 0, not {checkpoint_interval_s!r}")
     if not 0 < job["checkpoint_max_share"] <= 1:

@@ -9,6 +9,8 @@ plots of test 3 (R_b = 0.5 m, V = 20 m/s; in a partial study without it, of the 
 test), a Table 2-style table beside the paper's numbers,
 the paper's claims with the measured values, the layer and the wall time.
 ``--study ID`` writes the report of a study already submitted (nothing is run).
+``--from-cases DIR/cases.json`` rewrites only the claims section of DIR/README.md from the report's
+stored cases.json (nothing is run, the service is not asked; the plots and the rest stay).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 
 from client.api import Client
 from simulations.impact import PAPER_LAYER_M, PAPER_PARTICLES, estimated_particles
+from validation.claims import Check, regenerate_command, rewrite_readme, section
 
 # Table 2 of Zhang et al. (2014): test -> (R_b m, V m/s, E_k kJ, {beta_r: (max F_boul kN,
 # max ΔF_bot kN, final penetration m)})
@@ -183,70 +186,212 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
 
 # ---------------------------------------------------------------------------------- claims
 
-def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
-    claims = []
-    t1 = {b: _one(rows, 1, b) for b in BETAS}
-    t3 = {b: _one(rows, 3, b) for b in BETAS}
-    # max F_boul proportional to V: tests 1 (10 m/s) and 3 (20 m/s); the paper's own ratio is 2.45-2.79
-    ratios = {b: t3[b]["attrs"]["max_projectile_force"] / t1[b]["attrs"]["max_projectile_force"]
-              for b in BETAS if t1[b] and t3[b]}
-    if ratios:
-        claims.append(("max F_boul ∝ V: test 3 / test 1 ≈ 2 (paper's Table 2: 2.79 at β_r=0, 2.45 at 0.2); "
-                       "band 1.6-3.0",
-                       ", ".join(f"{v:.2f} (β_r={b:g})" for b, v in ratios.items()),
-                       all(1.6 <= v <= 3.0 for v in ratios.values())))
-    pairs = [(k, _one(rows, k, 0.0), _one(rows, k, 0.2)) for k in PAPER_TABLE2]
-    pairs = [(k, a, b) for k, a, b in pairs if a and b]
+# Tolerances; their reasons and the measured spreads behind them: simulations/IMPACT.md, "Tolerances"
+PEAK_SPREAD = 0.05                 # a peak force, between paper-size layers
+RATIO_TOL = 2 * PEAK_SPREAD        # a ratio of two peaks
+COURSE_TOL = 0.10                  # what comes after the peak (chaotic): penetrations, flight times
+PAPER_LAG_S, PAPER_LAG_DEPTH_M, LAG_TOL_S = 0.018, 3.89, 0.003
+PAPER_PEAK_TIME_S, PEAK_TIME_TOL_S = 0.014, 0.0025
+# "rather close and constant contact" without rolling resistance: a loss of contact under a tenth
+# of the 180 ms rebound the paper contrasts it with
+PAPER_REBOUND_S, CONTACT_LOSS_MAX_S = 0.180, 0.018
+HIGHER_BY = 1 + RATIO_TOL          # "much higher": higher by more than two values' combined spread
+WHY = "simulations/IMPACT.md, 'Tolerances'"
 
-    def compare(key, label, larger_without):
+
+def _notes(rows: list[dict]) -> list[str]:
+    moving = any(r["state"] == "done" and not r["attrs"].get("projectile_at_rest") for r in rows)
+    return ["\\* the projectile was still moving when the case reached duration_s: the value is the one at that "
+            "time."] if moving else []
+
+
+def _pct(x: float) -> str:
+    return f"{x:+.1%}".replace("%", " %")
+
+
+def _p0(x: float) -> str:
+    return f"{x * 100:.0f} %"
+
+
+def _ms(x: float) -> str:
+    return f"{x * 1e3:.1f}"
+
+
+def _claims(rows: list[dict]) -> list[Check]:
+    checks = []
+    done = [r for r in rows if r["state"] == "done"]
+    if not done:
+        return checks
+    t = {k: {b: _one(rows, k, b) for b in BETAS} for k in PAPER_TABLE2}
+
+    def paper(k, b, i):
+        return PAPER_TABLE2[k][3][b][i]
+
+    def star(r):   # still moving at the end: its final Z and flight are those at duration_s
+        return "" if r["attrs"].get("projectile_at_rest") else "*"
+
+    # max F_boul ∝ V: tests 1 (10 m/s) and 3 (20 m/s)
+    vals = [(b, t[3][b]["attrs"]["max_projectile_force"] / t[1][b]["attrs"]["max_projectile_force"],
+             paper(3, b, 0) / paper(1, b, 0)) for b in BETAS if t[1][b] and t[3][b]]
+    checks.append(Check(
+        "max F_boul ∝ V: test 3 / test 1 (Table 2: 2.79 at β_r = 0, 2.45 at 0.2; the text says "
+        "'proportional', 2)",
+        f"±{_p0(RATIO_TOL)} of Table 2's ratio: a ratio of two peaks, each ±{_p0(PEAK_SPREAD)} between "
+        f"paper-size layers ({WHY})",
+        "; ".join(f"{v:.2f} (β_r={b:g}, {_pct(v / p - 1)})" for b, v, p in vals) or "tests 1 and 3 not both run",
+        all(abs(v / p - 1) <= RATIO_TOL for _, v, p in vals) if vals else None))
+
+    # orderings between the two models, every test (Table 2: "always")
+    pairs = [(k, t[k][0.0], t[k][0.2]) for k in PAPER_TABLE2 if t[k][0.0] and t[k][0.2]]
+
+    def compare(key, label, larger_without, paper_index, paper_note, spread):
         vals = [(k, a["attrs"][key], b["attrs"][key]) for k, a, b in pairs]
         ok = [(x > y) if larger_without else (x < y) for _, x, y in vals]
-        unit, scale = ("m", 1.0) if "penetration" in key else ("kN", 1e-3)
-        fmt = "{:.2f}" if unit == "m" else "{:.0f}"
-        text = "; ".join(f"test {k}: {fmt.format(x * scale)} vs {fmt.format(y * scale)} {unit}" for k, x, y in vals)
-        claims.append((f"without rolling resistance {label} (β_r=0 vs 0.2, every test)",
-                       f"{text} ({sum(ok)}/{len(ok)})", bool(vals) and all(ok)))
+        unit, scale, fmt = ("m", 1.0, "{:.2f}") if "penetration" in key else ("kN", 1e-3, "{:.0f}")
+        # penetrations can be near 0 or negative (a rebound above the first contact): their difference, not a ratio
+        margin = (lambda x, y: f"{x - y:+.2f} m") if unit == "m" else (lambda x, y: _pct(x / y - 1))
+        text = "; ".join(f"test {k}: {fmt.format(x * scale)} vs {fmt.format(y * scale)} {unit} ({margin(x, y)})"
+                         for k, x, y in vals)
+        if paper_index is not None:
+            figs = ", ".join(f"{paper(k, 0.0, paper_index) - paper(k, 0.2, paper_index):+.2f} m" if unit == "m"
+                             else _pct(paper(k, 0.0, paper_index) / paper(k, 0.2, paper_index) - 1)
+                             for k in PAPER_TABLE2)
+            paper_note = f"Table 2, tests 1-4: {figs}"
+        checks.append(Check(
+            f"without rolling resistance {label}, in every test ({paper_note}; β_r = 0 vs 0.2)",
+            f"the order only (the paper: 'always'). Both cases share one layer; {spread} ({WHY}), so a margin "
+            "below that is this layer's, not established",
+            f"{text} ({sum(ok)}/{len(ok)})" if vals else "no test with both cases",
+            all(ok) if vals else None))
 
-    compare("final_penetration", "the final penetration is larger", True)
-    compare("max_penetration", "the maximum penetration is larger", True)
-    compare("max_projectile_force", "max F_boul is smaller", False)
-    compare("max_bottom_force_increase", "max ΔF_bot is smaller", False)
-    done = [r for r in rows if r["state"] == "done"]
-    ratio = [r["attrs"]["bottom_to_projectile_force_ratio"] for r in done]
-    if ratio:
-        claims.append(("max ΔF_bot > max F_boul (paper ≈ 3×)",
-                       f"{min(ratio):.2f}-{max(ratio):.2f}× (all cases)", min(ratio) > 1.0))
+    course = f"runs that differ in the last bit part by up to {_p0(COURSE_TOL)} in penetration"
+    peaks = f"two paper-size layers' peaks differ by up to ±{_p0(PEAK_SPREAD)}"
+    compare("final_penetration", "the final penetration is larger", True, 2, "", course)
+    compare("max_penetration", "the largest penetration is larger", True, None,
+            "Fig 5c: the projectile keeps going down, against 0.28 m then a rebound", course)
+    compare("max_projectile_force", "max F_boul is smaller", False, 0, "", peaks)
+    compare("max_bottom_force_increase", "max ΔF_bot is smaller", False, 1, "", peaks)
+
+    # ΔF_bot / F_boul, against Table 2's own ratio of the same test
+    vals = [(r["test"], r["beta_r"], r["attrs"]["bottom_to_projectile_force_ratio"],
+             paper(r["test"], r["beta_r"], 1) / paper(r["test"], r["beta_r"], 0))
+            for r in sorted(done, key=lambda r: (r["test"], r["beta_r"]))]
+    checks.append(Check(
+        "max ΔF_bot ≈ 3 × max F_boul (text, Fig 5; Table 2's own ratios 3.15-4.24 by test)",
+        f"±{_p0(RATIO_TOL)} of Table 2's ratio for the case: a ratio of two peaks, each ±{_p0(PEAK_SPREAD)} "
+        f"between paper-size layers ({WHY})",
+        "; ".join(f"test {k}, β_r={b:g}: {v:.2f} vs {p:.2f} ({_pct(v / p - 1)})" for k, b, v, p in vals),
+        all(abs(v / p - 1) <= RATIO_TOL for *_, v, p in vals)))
+
+    # the bottom force's lag, scaled to this layer's depth at the paper's wave speed
+    depth = done[0]["params"]["layer_size_m"][2]
+    expected = PAPER_LAG_S * depth / PAPER_LAG_DEPTH_M
     lags = [r["attrs"]["bottom_force_lag"] for r in done]
-    lag3 = [t3[b]["attrs"]["bottom_force_lag"] for b in BETAS if t3[b]]
     later = [r["attrs"]["time_of_max_bottom_force_increase"] > r["attrs"]["time_of_max_projectile_force"]
              for r in done]
-    if lags:
-        depth = done[0]["params"]["layer_size_m"][2]
-        claims.append((f"ΔF_bot starts rising later than F_boul (onsets at 5 % of the maxima; paper: 18 ms for "
-                       f"3.89 m, i.e. 210 m/s; here {depth:g} m deep)",
-                       f"lag {min(lags) * 1e3:.1f}-{max(lags) * 1e3:.1f} ms (all cases); "
-                       + (f"test 3: {', '.join(f'{x * 1e3:.1f}' for x in lag3)} ms, {depth / np.mean(lag3):.0f} m/s; "
-                          if lag3 else "")
-                       + f"the ΔF_bot peak is later than the F_boul peak in {sum(later)}/{len(later)} cases",
-                       all(x > 0 for x in lags)))
+    checks.append(Check(
+        f"ΔF_bot starts rising about 18 ms after F_boul, for 3.89 m (210 m/s); here {depth:g} m deep: "
+        f"{expected * 1e3:.1f} ms (onsets at 5 % of the maxima; every case, the wave speed is the layer's)",
+        f"±{LAG_TOL_S * 1e3:.0f} ms: the paper's 'about', the 0.5 ms records and the lag's spread between "
+        f"paper-size layers ({WHY})",
+        f"lag {_ms(min(lags))}-{_ms(max(lags))} ms, {depth / max(lags):.0f}-{depth / min(lags):.0f} m/s; the ΔF_bot "
+        f"peak after the F_boul peak in {sum(later)}/{len(later)} cases",
+        all(abs(x - expected) <= LAG_TOL_S for x in lags)))
+
+    # F_boul's peak time, test 3
+    rise = [(b, t[3][b]["attrs"]["time_of_max_projectile_force"] - t[3][b]["attrs"]["first_contact_time"])
+            for b in BETAS if t[3][b]]
+    checks.append(Check(
+        "F_boul peaks about 14 ms after the impact begins (Fig 5, test 3, both models)",
+        f"±{PEAK_TIME_TOL_S * 1e3:.1f} ms: the paper's 'about', the 0.5 ms records and test 3's spread "
+        f"between layers ({WHY})",
+        ", ".join(f"{_ms(x)} ms (β_r={b:g})" for b, x in rise) or "test 3 not run",
+        all(abs(x - PAPER_PEAK_TIME_S) <= PEAK_TIME_TOL_S for _, x in rise) if rise else None))
+
+    # the rebound with rolling resistance, test 3
+    r3 = t[3][0.2]
+    checks.append(Check(
+        "with rolling resistance the projectile rebounds; the rebound lasts about 180 ms, without contact "
+        "(Fig 5, test 3)",
+        f"±{_p0(COURSE_TOL)}: the course after the peak is chaotic ({WHY}). Measured: the time without "
+        "contact after the first contact, all flights summed",
+        f"{r3['attrs']['rebound_flight_time'] * 1e3:.0f} ms{star(r3)}" if r3 else "test 3 with β_r = 0.2 not run",
+        abs(r3["attrs"]["rebound_flight_time"] / PAPER_REBOUND_S - 1) <= COURSE_TOL if r3 else None))
+
+    # without rolling resistance, no rebound: the projectile stays in contact
+    nr = [(k, t[k][0.0]) for k in PAPER_TABLE2 if t[k][0.0]]
+    checks.append(Check(
+        "without rolling resistance the projectile 'remains in rather close and constant contact with the "
+        "granular layer' (Fig 5, test 3; checked in every test)",
+        f"time without contact below {CONTACT_LOSS_MAX_S * 1e3:.0f} ms, a tenth of the 180 ms rebound the "
+        "paper contrasts it with (the paper gives no figure)",
+        "; ".join(f"test {k}: {r['attrs']['rebound_flight_time'] * 1e3:.0f} ms{star(r)}" for k, r in nr)
+        or "no case without rolling resistance",
+        all(r["attrs"]["rebound_flight_time"] < CONTACT_LOSS_MAX_S for _, r in nr) if nr else None))
+
+    # E_k and E_d much higher without rolling resistance, test 3
+    e = [(label, t[3][0.0]["attrs"][key], t[3][0.2]["attrs"][key])
+         for label, key in (("max E_k of the layer", "max_layer_kinetic_energy"),
+                            ("final E_d", "final_dissipated_energy"))] if t[3][0.0] and t[3][0.2] else []
+    checks.append(Check(
+        "without rolling resistance both the kinetic energy and the energy dissipation are much higher "
+        "(Fig 5d, e, test 3)",
+        f"at least {HIGHER_BY:.2f}× ('much' has no figure: higher by more than the two values' combined "
+        f"spread, ±{_p0(PEAK_SPREAD)} each between layers; {WHY})",
+        "; ".join(f"{label}: {x / 1e3:.0f} vs {y / 1e3:.0f} kJ ({x / y:.2f}×)" for label, x, y in e)
+        or "test 3 not run with both models",
+        all(x >= HIGHER_BY * y for _, x, y in e) if e else None))
+
+    # test 3's penetration ≈ test 2's (Table 2: 0.77 / 0.78 and 0.33 / 0.34)
+    tp = [(b, t[3][b], t[2][b]) for b in BETAS if t[3][b] and t[2][b]]
+    checks.append(Check(
+        "test 3 (small and fast) penetrates about as far as test 2 (large and slow, less energy): Table 2 "
+        "0.77 vs 0.78 m at β_r = 0, 0.33 vs 0.34 m at 0.2",
+        f"±{_p0(COURSE_TOL)}: the final penetration's spread between runs ({WHY})",
+        "; ".join(f"β_r={b:g}: {x['attrs']['final_penetration']:.2f}{star(x)} vs "
+                  f"{y['attrs']['final_penetration']:.2f}{star(y)} m "
+                  f"({_pct(x['attrs']['final_penetration'] / y['attrs']['final_penetration'] - 1)})"
+                  for b, x, y in tp) or "tests 2 and 3 not both run",
+        all(abs(x["attrs"]["final_penetration"] / y["attrs"]["final_penetration"] - 1) <= COURSE_TOL
+            for _, x, y in tp) if tp else None))
+
+    # Table 2's magnitudes
+    cells, ok = [], []
+    for r in done:
+        for i, key, tol, unit in ((0, "max_projectile_force", PEAK_SPREAD, 1e3),
+                                  (1, "max_bottom_force_increase", PEAK_SPREAD, 1e3),
+                                  (2, "final_penetration", COURSE_TOL, 1.0)):   # Table 2: kN, m
+            dev = r["attrs"][key] / (paper(r["test"], r["beta_r"], i) * unit) - 1
+            ok.append(abs(dev) <= tol)
+            cells.append(dev)
+    devs = {name: [cells[j] for j in range(i, len(cells), 3)]
+            for i, name in enumerate(("max F_boul", "max ΔF_bot", "final Z"))}
+    checks.append(Check(
+        f"Table 2's magnitudes (at this layer's size: {done[0]['attrs']['layer_particle_count']:.0f} particles, "
+        "the paper's 200,000)",
+        f"max F_boul and max ΔF_bot ±{_p0(PEAK_SPREAD)} (their spread between paper-size layers), final Z "
+        f"±{_p0(COURSE_TOL)} (its spread between runs; {WHY})",
+        "; ".join(f"{name} {_pct(min(v))} to {_pct(max(v))}" for name, v in devs.items())
+        + f" of the paper's ({sum(ok)}/{len(ok)} within)",
+        all(ok)))
+
+    # grainlab's own bookkeeping (not claims of the paper)
     imp = [abs(r["attrs"]["impulse_balance_error_records"]) for r in done]
-    if imp:
-        claims.append(("impulse balance: ∫F_boul dt = m Δv + m g T within a few % (from the records)",
-                       f"max |error| {max(imp):.2%} of m V0", max(imp) < 0.03))
+    checks.append(Check(
+        "impulse balance: ∫F_boul dt = m Δv + m g T (grainlab's check of its records, not the paper's)",
+        "3 % of m V0: the 0.5 ms records' trapezoid rule (the every-step sum is exact, 1e-14)",
+        f"max |error| {max(imp):.2%} of m V0", max(imp) < 0.03))
     eb = [(r["test"], r["beta_r"], r["attrs"]["max_abs_energy_balance_error"]) for r in done]
-    if eb:
-        worst = max(eb, key=lambda x: x[2])
-        claims.append(("Ē stays small over the whole run (Fig 5f); here: max |Ē| below 5 %",
-                       f"max |Ē| {worst[2]:.1%} (test {worst[0]}, β_r={worst[1]:g})"
-                       + ("; test 3: " + ", ".join(f"{t3[b]['attrs']['max_abs_energy_balance_error']:.1%}"
-                                                   for b in BETAS if t3[b]) if any(t3.values()) else ""),
-                       worst[2] < 0.05))
-    rise = [t3[b]["attrs"]["time_of_max_projectile_force"] - t3[b]["attrs"]["first_contact_time"]
-            for b in BETAS if t3[b]]
-    if rise:
-        claims.append(("F_boul peaks about 14 ms after the impact begins (test 3)",
-                       ", ".join(f"{x * 1e3:.1f} ms" for x in rise), all(7e-3 <= x <= 28e-3 for x in rise)))
-    return claims
+    worst = max(eb, key=lambda x: x[2])
+    checks.append(Check(
+        "Ē is 'rather constant' over the whole run (Fig 5f; the paper gives no figure)",
+        "max |Ē| below 5 %: the band the physics tests hold the default runs to (YADE's first-order slip "
+        "count, simulations/IMPACT.md 'Energy'); without the fine phase it is known to be exceeded",
+        f"max |Ē| {worst[2]:.1%} (test {worst[0]}, β_r={worst[1]:g})"
+        + ("; test 3: " + ", ".join(f"{t[3][b]['attrs']['max_abs_energy_balance_error']:.1%}"
+                                    for b in BETAS if t[3][b]) if any(t[3].values()) else ""),
+        worst[2] < 0.05))
+    return checks
 
 
 # ---------------------------------------------------------------------------------- report
@@ -287,12 +432,8 @@ def report(rows: list[dict], out: Path, wall_s: float, study_id: int, url_cmd: s
              "along the walls)",
              f"- depth obtained {a0['layer_depth']:.3f} m; deposition `{method}` ({DEPOSITION_NOTE[method]}), "
              "then φ = 45° and β_r of the case", ""]
-    lines += ["## Against the paper's claims", "", "| claim | measured | holds |", "| --- | --- | --- |"]
-    def cell(text: str) -> str:
-        return text.replace("|", "\\|")
-
-    lines += [f"| {cell(c)} | {cell(m)} | {'yes' if ok else '**no**'} |" for c, m, ok in _claims(rows)]
-    lines += ["", "## Table 2", "",
+    lines += section(_claims(rows), regenerate_command("validation.impact", out), _notes(rows))
+    lines += ["## Table 2", "",
               "Measured / paper. F in kN, penetration in m; final penetration is Z when the projectile is at "
               "rest (or at the end of the run, marked *).", "",
               "| test | R_b [m] | V [m/s] | E_k [kJ] | max F_boul β_r=0 | β_r=0.2 | max ΔF_bot β_r=0 | β_r=0.2 | "
@@ -357,6 +498,30 @@ def report(rows: list[dict], out: Path, wall_s: float, study_id: int, url_cmd: s
     return path
 
 
+def rows_from_cases(path: Path) -> list[dict]:
+    """The rows of a report's cases.json (written by `report`), without the datasets."""
+    rows = []
+    for c in json.loads(Path(path).read_text()):
+        row = {"case": c["case"], "state": c["state"], "params": c["params"], "ds": None}
+        if c["state"] == "done":
+            p = c["params"]
+            row.update(attrs=c["attrs"], test=_test_of(p["projectile_radius_m"], p["impact_velocity_m_s"]),
+                       beta_r=float(p["beta_r"]))
+        rows.append(row)
+    return rows
+
+
+def from_cases(path: Path) -> Path:
+    """Rewrite the claims section of the README beside `path` (a report's cases.json) from it;
+    the rest of the README and the plots stay as they are."""
+    path = Path(path)
+    rows = rows_from_cases(path)
+    if not any(r["state"] == "done" for r in rows):
+        raise RuntimeError(f"{path}: no case finished")
+    new = section(_claims(rows), regenerate_command("validation.impact", path.parent), _notes(rows))
+    return rewrite_readme(path.parent / "README.md", new)
+
+
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--url", default="http://127.0.0.1:8000")
@@ -371,7 +536,14 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--no-wait", action="store_true",
                     help="with --study: report on the cases finished so far instead of waiting for all")
     ap.add_argument("--out", type=Path, default=None, help="default var/validation/impact-<particles>")
+    ap.add_argument("--from-cases", type=Path, default=None, metavar="CASES_JSON",
+                    help="rewrite the claims section of the README beside this report's cases.json from it "
+                         "(nothing is run, the service is not asked, the plots stay)")
     args = ap.parse_args(argv)
+    if args.from_cases is not None:
+        path = from_cases(args.from_cases)
+        print(f"report: {path}")
+        return path
     t0 = time.perf_counter()
     with Client(args.url, args.token) as client:
         if args.study is None:

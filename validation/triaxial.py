@@ -5,6 +5,9 @@
 Submits the Fig 3 study (σ3 ∈ {99, 200, 300} kPa × β_r ∈ {0, 0.2}, the paper's law), one case
 with YADE's own alphaKr = 0.2 at 99 kPa (``rolling_law: yade``) and, optionally, one at half the
 strain rate; writes PNG plots and a Markdown table beside the paper's claims into ``--out``.
+``--studies ID ...`` reports on studies already run; ``--from-cases DIR/cases.json`` rewrites only the
+claims section of DIR/README.md from the report's stored cases.json (nothing is run, the service is not
+asked; the plots and the rest stay).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from client.api import Client
+from validation.claims import Check, regenerate_command, rewrite_readme, section
 
 PHI_TICINO = math.radians(41.8)
 PAPER_RATIO = 2 * math.sin(PHI_TICINO) / (1 - math.sin(PHI_TICINO))  # q_peak/σ3 ≈ 4.0
@@ -49,8 +53,11 @@ def case_rows(client: Client, study_ids: list[int]) -> list[dict]:
                          "strain_at_peak": s["axial_strain_at_peak"],
                          "ratio": s["peak_deviatoric_stress"] / (p["confining_pressure_kpa"] * 1e3),
                          "final_vol_strain": float(ds["volumetric_strain"].values[-1]),
+                         "q_end_kpa": float(ds["deviatoric_stress"].values[-1]) / 1e3,
+                         "strain_end": float(ds["axial_strain"].values[-1]),
                          "max_contraction": float(ds["volumetric_strain"].max()),
-                         "porosity": s.get("initial_porosity"), "coordination": s.get("coordination_after_consolidation"),
+                         "porosity": s.get("initial_porosity"),
+                         "coordination": s.get("coordination_after_consolidation"),
                          "max_inertial": float(np.nanmax(ds["inertial_number"].values)),
                          "median_unbalanced": float(np.nanmedian(ds["unbalanced_force"].values)),
                          "warnings": ds.attrs.get("warnings", ""), "ds": ds})
@@ -81,47 +88,99 @@ def _plot(rows: list[dict], out: Path) -> list[str]:
 
     fig3 = [r for r in rows if r["law"] == "paper" and r["inertial_number"] == 1e-3]
     at99 = [r for r in rows if r["sigma3_kpa"] == 99]
+    # the title names only what the plot holds: the YADE-law case and the rate check may not have run
+    extra = [text for text, present in (("YADE's alphaKr", any(r["law"] == "yade" for r in at99)),
+                                        ("half the strain rate", any(r["inertial_number"] != 1e-3 for r in at99)))
+             if present]
+    laws_title = "99 kPa: the paper's law" + (" against " + " and ".join(extra) if extra else ", β_r = 0 and 0.2")
     return [
         panel([r for r in fig3 if r["sigma3_kpa"] == 99], lambda r: f"β_r = {r['beta_r']}", "fig2.png",
               "Fig 2: 99 kPa, with and without rolling resistance"),
         panel(sorted([r for r in fig3 if r["beta_r"] == 0.2], key=lambda r: r["sigma3_kpa"]),
               lambda r: f"σ3 = {r['sigma3_kpa']:g} kPa", "fig3.png", "Fig 3: β_r = 0.2 at three pressures"),
         panel(at99, lambda r: f"β_r={r['beta_r']} law={r['law']} I={r['inertial_number']:g}", "laws.png",
-              "99 kPa: paper law vs YADE's alphaKr, and the rate check"),
+              laws_title),
     ]
 
 
-def _claims(rows: list[dict]) -> list[tuple[str, str, bool]]:
+# Tolerances; their reasons and the measured spreads behind them: simulations/TRIAXIAL.md, "Tolerances"
+RATIO_TOL = 0.05                                 # q_peak/σ3 about the paper's target
+PAPER_DROP, DROP_TOL = 0.40, 0.05                # "about 40 %": one significant digit
+PAPER_STRAIN_AT_PEAK, STRAIN_TOL = 0.02, 0.005   # "around 2 %": one significant digit
+SOFTENING_MARGIN = 0.01                          # two runs of one specimen part after the peak
+WHY = "simulations/TRIAXIAL.md, 'Tolerances'"
+
+
+def _pc(x: float, spec: str) -> str:
+    """x as a percentage, with the space the reports use: 0.126, '+.1f' -> '+12.6 %'."""
+    return f"{x * 100:{spec}} %"
+
+
+def _claims(rows: list[dict]) -> list[Check]:
     def one(**kw):
         return next((r for r in rows if all(r[k] == v for k, v in kw.items())), None)
 
     std = {"law": "paper", "inertial_number": 1e-3}
     with_rr, without = one(sigma3_kpa=99, beta_r=0.2, **std), one(sigma3_kpa=99, beta_r=0.0, **std)
     if with_rr is None or without is None:
-        return [("the 99 kPa cases with and without rolling resistance finished", "no", False)]
+        return [Check("the 99 kPa cases with and without rolling resistance finished", "", "no", False)]
     drop = 1 - without["q_peak_kpa"] / with_rr["q_peak_kpa"]
-    ratios = [r["ratio"] for r in (one(sigma3_kpa=s, beta_r=0.2, **std) for s in (99, 200, 300)) if r]
-    claims = [
-        (f"q_peak/σ3 with β_r=0.2 at 99 kPa ≈ {PAPER_RATIO:.2f} (φ=41.8°), within 15 %",
-         f"{with_rr['ratio']:.2f}", abs(with_rr["ratio"] / PAPER_RATIO - 1) < 0.15),
-        ("without rolling the peak is about 40 % lower (at least 20 %)", f"{drop:.0%} lower", drop > 0.2),
-        ("without rolling the peak comes at a smaller strain (paper: ~2 %)",
-         f"{without['strain_at_peak']:.1%} vs {with_rr['strain_at_peak']:.1%}",
-         without["strain_at_peak"] < with_rr["strain_at_peak"]),
-        ("the dense specimen contracts then dilates (β_r=0.2, 99 kPa)",
-         f"max contraction {with_rr['max_contraction']:.2%}, final {with_rr['final_vol_strain']:.2%}",
-         with_rr["max_contraction"] > 0 > with_rr["final_vol_strain"]),
-        ("the peak grows in proportion to σ3 (q_peak/σ3 within 15 % across 99-300 kPa)",
-         ", ".join(f"{r:.2f}" for r in ratios), len(ratios) == 3 and max(ratios) / min(ratios) < 1.15),
-        ("inertial number stays ≤ 1e-3 (quasi-static)", f"max {max(r['max_inertial'] for r in rows):.1e}",
-         max(r["max_inertial"] for r in rows) <= 1.05e-3),
+    fig3 = [(s, one(sigma3_kpa=s, beta_r=0.2, **std)) for s in (99, 200, 300)]
+    fig3 = [(s, r) for s, r in fig3 if r]
+    ratio_why = (f"±{RATIO_TOL * 100:.0f} %: the paper gives no figure; the peak's spread over the specimens "
+                 f"measured ({WHY})")
+    checks = [
+        Check(f"Fig 2: with β_r = 0.2 at 99 kPa the peak agrees 'good' with the experiment: q_peak/σ3 = "
+              f"{PAPER_RATIO:.2f} (inferred from Ticino sand's φ = 41.8°; the paper gives no ratio)",
+              ratio_why, f"{with_rr['ratio']:.2f} ({_pc(with_rr['ratio'] / PAPER_RATIO - 1, '+.1f')})",
+              abs(with_rr["ratio"] / PAPER_RATIO - 1) <= RATIO_TOL),
+        Check("Fig 2: without rolling resistance the peak is 'reduced by about 40 %'",
+              f"{_pc(PAPER_DROP - DROP_TOL, '.0f')} to {_pc(PAPER_DROP + DROP_TOL, '.0f')}: a figure of one "
+              "significant digit",
+              f"{_pc(drop, '.1f')} lower", abs(drop - PAPER_DROP) <= DROP_TOL),
+        Check("Fig 2: without rolling resistance the peak 'is reached at a smaller axial strain around 2 %'",
+              f"{_pc(PAPER_STRAIN_AT_PEAK - STRAIN_TOL, '.1f')} to {_pc(PAPER_STRAIN_AT_PEAK + STRAIN_TOL, '.1f')} "
+              "(one significant digit), and below the peak strain with rolling resistance",
+              f"{_pc(without['strain_at_peak'], '.2f')} vs {_pc(with_rr['strain_at_peak'], '.2f')} with it",
+              abs(without["strain_at_peak"] - PAPER_STRAIN_AT_PEAK) <= STRAIN_TOL
+              and without["strain_at_peak"] < with_rr["strain_at_peak"]),
+    ]
+    soft = {}
+    for name, r in (("without", without), ("with", with_rr)):
+        if r.get("q_end_kpa") is not None:
+            soft[name] = (1 - r["q_end_kpa"] / r["q_peak_kpa"], r["strain_end"])
+    checks.append(Check(
+        "Fig 2: 'the post-peak softening is more pronounced without rolling resistance' (no figure): the drop "
+        "from the peak to the end of the shear, at the same axial strain",
+        f"without larger than with by more than {SOFTENING_MARGIN * 100:.0f} %: two runs of one specimen part by about "
+        f"that in q after the peak ({WHY})",
+        (f"at {_pc(soft['with'][1], '.0f')} strain: {_pc(soft['without'][0], '.1f')} without, "
+         f"{_pc(soft['with'][0], '.1f')} with"
+         if len(soft) == 2 else "q at the end of the shear is not in this report's cases.json (a report "
+         "written from the service, `--studies`, records it)"),
+        soft["without"][0] > soft["with"][0] + SOFTENING_MARGIN if len(soft) == 2 else None))
+    checks += [
+        Check("Fig 2b: the dense specimen contracts, then dilates (β_r = 0.2, 99 kPa)",
+              "the signs only: a contraction at the start, a dilation at the end",
+              f"max contraction {_pc(with_rr['max_contraction'], '.2f')}, "
+              f"final {_pc(with_rr['final_vol_strain'], '.2f')}",
+              with_rr["max_contraction"] > 0 > with_rr["final_vol_strain"]),
+        Check(f"Fig 3: the peaks at 99, 200 and 300 kPa are 'in accordance with experimental values': q_peak/σ3 = "
+              f"{PAPER_RATIO:.2f} at each (φ = 41.8° inferred as above; the experiment's own pressure dependence "
+              "is not given)", ratio_why,
+              ", ".join(f"{r['ratio']:.2f} at {s:g} kPa ({_pc(r['ratio'] / PAPER_RATIO - 1, '+.1f')})"
+                        for s, r in fig3),
+              len(fig3) == 3 and all(abs(r["ratio"] / PAPER_RATIO - 1) <= RATIO_TOL for _, r in fig3)),
+        Check("quasi-static shear: inertial number ≤ 1e-3 (grainlab's set-point, not a claim of the paper)",
+              "5 %: the measured I uses the mean stress, which rises above σ3 under shear",
+              f"max {max(r['max_inertial'] for r in rows):.1e}", max(r["max_inertial"] for r in rows) <= 1.05e-3),
     ]
     half = [r for r in rows if r["inertial_number"] == 5e-4]
-    if half and with_rr:
+    if half:
         change = half[0]["q_peak_kpa"] / with_rr["q_peak_kpa"] - 1
-        claims.append(("halving the strain rate changes the peak by less than 5 %", f"{change:+.1%}",
-                       abs(change) < 0.05))
-    return claims
+        checks.append(Check("halving the strain rate leaves the peak unchanged (grainlab's check of quasi-statics)",
+                            f"5 %: the peak's spread over specimens ({WHY})", _pc(change, '+.1f'), abs(change) < 0.05))
+    return checks
 
 
 def report(rows: list[dict], out: Path, n: int, wall_s: float, how: str = "") -> Path:
@@ -129,9 +188,8 @@ def report(rows: list[dict], out: Path, n: int, wall_s: float, how: str = "") ->
     how = how or f"`make validate-triaxial N={n}`"
     lines = [f"# Triaxial validation at {n} particles", "",
              f"Run through the service ({how}) in {wall_s / 60:.1f} min of wall time.",
-             "", "## Against the paper's claims", "", "| claim | measured | holds |", "| --- | --- | --- |"]
-    lines += [f"| {c} | {m} | {'yes' if ok else '**no**'} |" for c, m, ok in _claims(rows)]
-    lines += ["", "## Cases", "",
+             ""] + section(_claims(rows), regenerate_command("validation.triaxial", out))
+    lines += ["## Cases", "",
               "| case | σ3 [kPa] | β_r | law | I | q_peak [kPa] | ε_a at peak | q_peak/σ3 | final ε_v | "
               "porosity | coordination |", "| " + " --- |" * 11]
     for r in sorted(rows, key=lambda r: (r["law"], r["inertial_number"], r["beta_r"], r["sigma3_kpa"])):
@@ -151,6 +209,17 @@ def report(rows: list[dict], out: Path, n: int, wall_s: float, how: str = "") ->
     return path
 
 
+def from_cases(path: Path) -> Path:
+    """Rewrite the claims section of the README beside `path` (a report's cases.json) from it;
+    the rest of the README and the plots stay as they are."""
+    path = Path(path)
+    rows = json.loads(path.read_text())
+    if not rows:
+        raise RuntimeError(f"{path}: no case")
+    return rewrite_readme(path.parent / "README.md",
+                          section(_claims(rows), regenerate_command("validation.triaxial", path.parent)))
+
+
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--url", default="http://127.0.0.1:8000")
@@ -162,7 +231,14 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--studies", type=int, nargs="+", default=None,
                     help="report on these studies (their finished cases) instead of submitting new ones")
     ap.add_argument("--wall-s", type=float, default=None, help="with --studies: the wall time to report")
+    ap.add_argument("--from-cases", type=Path, default=None, metavar="CASES_JSON",
+                    help="rewrite the claims section of the README beside this report's cases.json from it "
+                         "(nothing is run, the service is not asked, the plots stay)")
     args = ap.parse_args(argv)
+    if args.from_cases is not None:
+        path = from_cases(args.from_cases)
+        print(f"report: {path}")
+        return path
     out = args.out or Path("var/validation") / f"triaxial-{args.particles}"
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -46,9 +46,10 @@ impact_deposition and impact_layer (the layer), impact_ledger (the contact
 ledger), impact_run (the impact) and impact_analysis (the summary).
 
 A run checkpoints into job.json's checkpoint_dir at the release and, every
-checkpoint_interval_s, at the pause before a contact renewal (impact_renewal_steps), and
-resumes from the newest checkpoint of this job found there (impact_checkpoint.py;
-simulations/IMPACT.md, "Checkpoints").
+checkpoint_interval_s, at the pause before a contact renewal (impact_renewal_steps), or
+without renewals at a pause after a contact ledger's pass, and resumes from the newest
+checkpoint of this job found there (impact_checkpoint.py; simulations/IMPACT.md,
+"Checkpoints").
 
 Exit codes: yade_job.
 """
@@ -119,17 +120,23 @@ def main():
     if resumed_from:
         job.progress.note(resumed_from=resumed_from)
 
-    def between():
+    def at_renewal():
         if ck.due():
             checkpoint(ck, layer, "impact")
 
+    def at_pause():   # the tick paused the scene after a ledger pass: a checkpoint is due
+        checkpoint(ck, layer, "impact")
+
+    if IMPACT_RENEWAL_STEPS <= 0:   # no renewal pauses: the tick pauses the scene when one is due
+        R.checkpoint_due = ck.due
     timing = R.timing = yc.PhaseTiming("impact")
     if resumed_from is None or resumed_from["at"] == "release":
         O.run(1, True)       # forces are not saved with the layer: one step, then the
         yj.check_error(S)    # reference record (E(0), static F_bot)
         impact_tick()
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=IMPACT_RENEWAL_STEPS,
-                    renew=lambda: renew_during_impact(between))
+                    renew=lambda: renew_during_impact(at_renewal),
+                    between=at_pause if IMPACT_RENEWAL_STEPS <= 0 else None)
     timing.dump(particles=len(S.sphere_ids), ledger_wall_s=ContactLedger.wall)
     yj.check_error(S)
     if S.diverged:

@@ -2,12 +2,13 @@
 scene, and a run continued from them (simulations/IMPACT.md, "Checkpoints").
 
 Two points: "release", once the projectile is placed and the case's law applied (before the
-first step), and "impact", at the pause before a contact renewal (every impact_renewal_steps)
-once a checkpoint is due, after the contact ledger's pass that comes before the renewal. A run
-resumed at "impact" loads the scene, takes the ledger's references from the contacts the file
-holds (as they were at its pass) and makes the contacts again, as the uninterrupted run does at
-that pause. At "release" impact.main prefers the layer file (loaded and released again); this
-module's resume is for a run whose layer is gone.
+first step), and "impact", once a checkpoint is due, after a pass of the contact ledger: at the
+pause before a contact renewal (every impact_renewal_steps), or without renewals at a pause the
+impact's tick makes after a pass (impact_run.impulse_tick). A run resumed at "impact" loads the
+scene and takes the ledger's references from the contacts the file holds (as they were at its
+pass); with renewals it makes the contacts again, as the uninterrupted run does at that pause.
+At "release" impact.main prefers the layer file (loaded and released again); this module's
+resume is for a run whose layer is gone.
 """
 
 import os
@@ -20,7 +21,7 @@ import yade_common as yc
 import yade_job as yj
 from yade import *  # noqa: F401,F403  (O, the engines and materials)
 from yade import utils  # noqa: F401
-from impact_case import P, S, job
+from impact_case import IMPACT_RENEWAL_STEPS, P, S, job
 from impact_ledger import ContactLedger
 from impact_run import R
 
@@ -82,13 +83,16 @@ def resume(folder, state, arrays):
     for k, v in state["ledger"].items():
         setattr(ContactLedger, k, v)
     if state["at"] != "release":
-        # no renewal_warning: the contacts lost and new here are the ones the uninterrupted run's
-        # renewal at this pause loses and makes, in a scene that moves
         if ContactLedger.bending:   # else the ledger notes no contact (impact_ledger)
             ledger_from_scene([(int(h) << LOW_BITS) | int(lo)
                                for h, lo in zip(arrays[ORDER_HIGH], arrays[ORDER_LOW])])
-        yc.renew_contacts()
-        ContactLedger.rebase()
+        if IMPACT_RENEWAL_STEPS > 0:
+            # no renewal_warning: the contacts lost and new here are the ones the uninterrupted
+            # run's renewal at this pause loses and makes, in a scene that moves
+            yc.renew_contacts()
+            ContactLedger.rebase()
+        # without renewals the uninterrupted run went on from this pause as the scene was:
+        # read back as saved, the ledger holding the contacts its pass noted
     # at the release no renewal: the uninterrupted run makes none there, and one would shift every
     # later iteration by one (the time stepper's updates with them); the scene as O.load gives it
     # steps slower until the first renewal (IMPACT.md, "Checkpoints")

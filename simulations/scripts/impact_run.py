@@ -39,6 +39,7 @@ class R:
     fine = False
     max_dt = None          # the stepper's cap outside the fine phase
     safety = SAFETY_DT
+    checkpoint_due = None  # without renewals: asked after each ledger pass (impact.main)
 
 
 def place_projectile():
@@ -168,6 +169,10 @@ def impulse_tick():
     if O.time >= R.next_pass:
         ContactLedger.run_pass()
         R.next_pass = O.time + (CONTACT_PASS_S if R.fine else CONTACT_PASS_AFTER_FINE_S)
+        if R.checkpoint_due is not None and R.checkpoint_due():
+            # the scene paused at the end of this step, its contacts those the pass noted:
+            # impact.main writes the checkpoint and runs on
+            O.pause()
     if R.fine and O.time - R.t0 >= FINE_DT_S:
         set_fine_dt(False)
         R.timing.mark("fine_phase_end")

@@ -98,6 +98,7 @@ class S:
     next_record = 0.0
     rec = None
     last_eps = None
+    checkpoint_due = None   # without renewals: asked at each tick of the shear (main)
     last_t = None
 
 
@@ -455,6 +456,8 @@ def shear_tick():
         return
     if O.iter % 500 < 10:
         check_divergence()
+    if S.checkpoint_due is not None and S.checkpoint_due():
+        O.pause()   # at the end of this step: main writes the checkpoint and runs on
 
 
 # --------------------------------------------------------- engine hooks
@@ -491,13 +494,18 @@ def main():
         start_shear()
         checkpoint(ck, spec, "shear_start")
 
+    renewals = int(P["shear_renewal_steps"]) > 0
+
     def between():
-        if ck.due():
+        if not renewals or ck.due():   # without renewals the tick paused the scene: one is due
             checkpoint(ck, spec, "shear")
 
+    if not renewals:
+        S.checkpoint_due = ck.due
     timing = yc.PhaseTiming("shear")
     # the contacts made again every shear_renewal_steps, exactly (yade_common.run_renewing);
-    # a checkpoint, when due, at the pause before a renewal
+    # a checkpoint, when due, at the pause before a renewal, or without renewals at a pause
+    # the tick makes
     yc.run_renewing(lambda: S.done or bool(S.diverged) or bool(S.error), every=int(P["shear_renewal_steps"]),
                     between=between)
     timing.dump()

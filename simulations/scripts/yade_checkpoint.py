@@ -67,9 +67,9 @@ class Checkpoints:
         self.dir = job.checkpoint_dir
         self.interval = job.checkpoint_interval_s
         self.max_share = job.checkpoint_max_share
+        self.keep = job.checkpoint_keep
         self.identity = identity(job, kind)
-        out = getattr(job, "out", None)
-        self.stop_file = os.path.join(out, yj.STOP_REQUEST) if out else None
+        self.stop_file = os.path.join(job.out, yj.STOP_REQUEST) if job.out else None
         self.last = time.time()
         self.written = 0
         self.save_wall_s = []
@@ -190,8 +190,8 @@ class Checkpoints:
         return None
 
     def remove_all(self):
-        """The job's checkpoints removed: its result is written."""
-        if self.dir:
+        """The job's checkpoints removed: its result is written (left to the caller with checkpoint_keep)."""
+        if self.dir and not self.keep:
             for name in self._folders():
                 self._remove(name)
             try:

@@ -303,11 +303,16 @@ def run_renewing(finished, every, renew=None, between=None):
     passed as `renew` in place of renew_contacts); and it takes one zero-time
     iteration, which shifts iteration-periodic engines by one. between(): called at each
     pause before the renewal (a checkpoint, yade_checkpoint.py), where the scene is as a
-    resumed run's O.load finds it."""
+    resumed run's O.load finds it. Without renewals (every 0) between() is called whenever
+    the script paused the scene without finishing it (to write a checkpoint), and the run
+    goes on from there."""
     if every <= 0:
-        O.run()
-        O.wait()
-        return
+        while True:
+            O.run()
+            O.wait()
+            if finished() or between is None:
+                return
+            between()
     while True:
         O.run(every, True)   # returns early when the script pauses the scene
         if finished():

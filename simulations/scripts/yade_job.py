@@ -35,7 +35,7 @@ MATERIAL_PARAMS = ("seed", "mean_radius_m", "radius_spread", "particle_density_k
                    "stiffness_ratio", "friction_angle_deg", "beta_r", "rolling_law", "damping")
 # what simulations/runner.write_job puts in every job file besides the parameters
 JOB_KEYS = ("kind", "mode", "output_dir", "specimen_path", "specimen_key", "specimen_fields", "threads",
-            "checkpoint_dir", "checkpoint_interval_s", "checkpoint_max_share", "physics_version")
+            "checkpoint_dir", "checkpoint_interval_s", "checkpoint_max_share", "checkpoint_keep", "physics_version")
 
 
 def bad_input(message):
@@ -91,6 +91,8 @@ def read_job(names, argv=None):
     share = job["checkpoint_max_share"]
     if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
         bad_input("%s: checkpoint_max_share must be a number in (0, 1], got %r" % (args[0], share))
+    if not isinstance(job["checkpoint_keep"], bool):
+        bad_input("%s: checkpoint_keep must be true or false, got %r" % (args[0], job["checkpoint_keep"]))
     if not isinstance(job["checkpoint_dir"], str):
         bad_input("%s: checkpoint_dir must be a path or \"\" (none), got %r" % (args[0], job["checkpoint_dir"]))
     return job
@@ -176,6 +178,7 @@ class Job:
         self.checkpoint_dir = job["checkpoint_dir"]          # "": this run keeps no checkpoints
         self.checkpoint_interval_s = float(job["checkpoint_interval_s"])
         self.checkpoint_max_share = float(job["checkpoint_max_share"])
+        self.checkpoint_keep = job["checkpoint_keep"]   # true: the caller removes them after the result
         self.physics_version = job["physics_version"]
         self.specimen_params = {k: self.params[k] for k in job["specimen_fields"]}
         os.makedirs(self.out, exist_ok=True)

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from devkit.direct import run_direct
+from devkit.figures import scalars
 from simulations import get_kind
 
 HERE = Path(__file__).resolve().parent
@@ -59,30 +60,6 @@ GOLDENS = (
     Golden("impact-layer-accelerated", "impact", "prepare", {**IMPACT, "deposition_method": "accelerated"}),
     Golden("impact-run", "impact", "run", IMPACT, specimen_of="impact-layer-packed"),
 )
-
-# what a child reports that measures the machine, not the physics
-_SPEED = ("wall", "particle_steps_per_s")
-# what echoes the input or names the code rather than a result of the run
-_NOT_FIGURES = {"prep_key", "prep_params", "script_sha256", "yade_version", "threads", "warnings",
-                "checkpoints", "resumed_from"}  # where a run saved and resumed: not figures
-
-
-def scalars(meta: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Every number and boolean of a child's result.json or specimen.json, by its path
-    (``attrs.peak_deviatoric_stress``, ``layer.deposition_stages.1.iterations``)."""
-    out: dict[str, Any] = {}
-    items = meta.items() if isinstance(meta, dict) else enumerate(meta)
-    for key, value in items:
-        key = str(key)
-        if key in _NOT_FIGURES or any(word in key for word in _SPEED):
-            continue
-        path = f"{prefix}{key}"
-        if isinstance(value, (dict, list)):
-            out.update(scalars(value, path + "."))
-        elif isinstance(value, (bool, int, float)):
-            out[path] = value
-    return out
-
 
 def figures(out: Path, mode: str) -> dict[str, Any]:
     """What one child left in ``out``: its scalars, its arrays (a run) and its YADE version."""

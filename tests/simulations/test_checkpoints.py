@@ -95,6 +95,17 @@ def test_checkpoints_take_at_most_their_share_of_the_run(work, uninterrupted):
     assert uninterrupted[0]["checkpoints"]["written"] > 3   # the same run, every pause
 
 
+def test_a_run_told_to_keep_its_checkpoints_leaves_them_to_its_caller(work):
+    # as a worker's runs are: a cut-off attempt's child must not remove what its replacement resumes from
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = write_job(kind=KIND, params=SMALL, mode="run", specimen_path=work / "specimen.yade.gz",
+                    output_dir=work / "keep", checkpoint_dir=work / "ck", checkpoint_interval_s=3600.0,
+                    checkpoint_max_share=1.0, checkpoint_keep=True)
+    result = run(job)
+    assert result["checkpoints"]["written"] == 1 and len(checkpoints(work)) == 1   # the start of the shear's
+    shutil.rmtree(work / "ck")
+
+
 def test_a_run_killed_at_60_percent_resumes_and_ends_as_the_uninterrupted_one(work, uninterrupted):
     full, full_arrays = uninterrupted
     job = job_file(work, "killed", SMALL)
@@ -155,6 +166,38 @@ def test_a_stop_request_makes_the_child_checkpoint_and_exit_then_a_rerun_resumes
     at = result["resumed_from"]
     assert at is not None and at["at"] == "shear" and at["fraction"] > 0.0, at
     assert abs(len(arrays(job)["time"]) - len(full_arrays["time"])) <= 1
+
+
+# the same case without renewals: the shear's tick pauses the scene when a checkpoint is due
+NO_RENEWAL = {**SMALL, "shear_renewal_steps": 0}
+
+
+def test_without_renewals_pausing_for_checkpoints_moves_no_figure_and_a_killed_run_resumes(work):
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = write_job(kind=KIND, params=NO_RENEWAL, mode="run", specimen_path=work / "specimen.yade.gz",
+                    output_dir=work / "full-no-renewal", checkpoint_dir=None)
+    full, full_arrays = run(job), arrays(job)
+    job = job_file(work, "every-pause-no-renewal", NO_RENEWAL, interval=0.01)
+    result = run(job)
+    assert result["checkpoints"]["written"] >= 3
+    for name, values in full_arrays.items():
+        assert np.array_equal(arrays(job)[name], values), name
+    job = job_file(work, "killed-no-renewal", NO_RENEWAL)
+    run(job, kill_at=0.6)
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "shear" and at["fraction"] >= 0.5, at
+    resumed = arrays(job)
+    n = int(np.searchsorted(full_arrays["time"], at["time"], side="left"))
+    for name in full_arrays:   # the records before the checkpoint are the saved ones
+        assert np.array_equal(resumed[name][:n], full_arrays[name][:n]), name
+    # after it within the chaos that follows, as with renewals (the walls' unsaved state)
+    m = min(len(resumed["time"]), len(full_arrays["time"]))
+    # (εv, a small difference of large strains, is not bounded: TRIAXIAL.md, "Checkpoints")
+    for name in ("axial_strain", "deviatoric_stress"):
+        scale = np.max(np.abs(full_arrays[name]))
+        assert np.max(np.abs(resumed[name][:m] - full_arrays[name][:m])) < 0.05 * scale, name
+    assert result["attrs"]["peak_deviatoric_stress"] == pytest.approx(full["attrs"]["peak_deviatoric_stress"], rel=0.05)
 
 
 def _killed_with_checkpoints(work: Path, name: str) -> Path:

@@ -35,6 +35,12 @@ SMALL = {**make.IMPACT, "duration_s": 0.06, "impact_renewal_steps": 20}
 # than the uninterrupted run's (the same contacts), so these may differ in their last bit
 CONTACT_SUMS = ("strain_energy", "energy_balance_error")
 ROUND_OFF = 1e-14   # of the array's largest |value|: their last bits (IMPACT.md, "Checkpoints")
+# the golden case (no renewals: a checkpoint at a pause after a ledger's pass), long enough to kill
+NO_RENEWAL = {**make.IMPACT, "duration_s": 0.06}
+# without renewals the resumed scene is the one O.load reads, whose contacts sit in another order
+# than the running scene's: every body's force sums round differently, the motion by its last
+# bits, grown over the rest of the case (IMPACT.md, "Checkpoints")
+ROUND_OFF_NO_RENEWAL = 1e-12
 
 
 def job_file(work: Path, name: str, params: dict, *, mode: str = "run", interval: float | None = 0.05) -> Path:
@@ -91,9 +97,10 @@ def uninterrupted(work):
 def test_writing_checkpoints_does_not_move_the_figures(work, uninterrupted):
     full, full_arrays = uninterrupted
     shutil.rmtree(work / "ck", ignore_errors=True)
-    job = job_file(work, "every-pause", SMALL, interval=1e-6)   # a checkpoint at every renewal pause
+    job = job_file(work, "every-pause", SMALL, interval=1e-6)   # a checkpoint at renewal pauses
     result = run(job)
-    assert result["checkpoints"]["written"] >= 10 and result["resumed_from"] is None
+    # several mid-run; not a fixed count, as each save stretches the interval to its wall time
+    assert result["checkpoints"]["written"] >= 3 and result["resumed_from"] is None
     assert full["checkpoints"]["written"] == 0
     now = arrays(job)
     for name, values in full_arrays.items():
@@ -105,14 +112,16 @@ def test_writing_checkpoints_does_not_move_the_figures(work, uninterrupted):
 
 
 def test_the_golden_impact_with_checkpoints_keeps_its_figures(work):
-    # the golden case (no renewal: its one checkpoint is the release's) on the same layer
+    # the golden case (no renewals: its scene paused for each checkpoint) on the same layer
     stored = make.read(make.GOLDENS[4])
     shutil.rmtree(work / "ck", ignore_errors=True)
     job = job_file(work, "golden", make.IMPACT, interval=1e-6)
     result = run(job)
     if result["yade_version"] != stored["yade_version"]:
         pytest.skip(f"the records were made with YADE {stored['yade_version']}")
-    assert result["checkpoints"]["written"] == 1
+    # the release's, then one at least at a pause after a ledger pass; how many more follows the
+    # machine's speed, since each save stretches the interval to its own wall time
+    assert result["checkpoints"]["written"] >= 2
     now = arrays(job)
     assert set(now) == set(stored["arrays"])
     for name, values in stored["arrays"].items():
@@ -184,6 +193,44 @@ def test_a_stop_request_makes_the_child_checkpoint_and_exit_then_a_rerun_resumes
     at = result["resumed_from"]
     assert at is not None and at["at"] == "impact" and at["fraction"] > 0.0, at
     assert_as_uninterrupted(arrays(job), full_arrays)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_no_renewal(work):
+    job = job_file(work, "full-no-renewal", NO_RENEWAL, interval=None)
+    return run(job), arrays(job)
+
+
+def test_without_renewals_a_run_killed_past_its_middle_resumes_from_there(work, uninterrupted_no_renewal):
+    full, full_arrays = uninterrupted_no_renewal
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    # a checkpoint at every ledger pass it can (each save stretches the interval to its own wall time),
+    # so that one lands past the middle however slow the machine
+    job = job_file(work, "killed-no-renewal", NO_RENEWAL, interval=1e-6)
+    run(job, kill_at=0.5)
+    result = run(job)
+    at = result["resumed_from"]
+    assert at is not None and at["at"] == "impact" and at["fraction"] >= 0.5, at
+    now = arrays(job)
+    assert set(now) == set(full_arrays)
+    for name, values in full_arrays.items():
+        scale = np.max(np.abs(values)) or 1.0
+        assert np.max(np.abs(now[name] - values)) <= ROUND_OFF_NO_RENEWAL * scale, name
+    assert result["attrs"]["impact_iterations"] == full["attrs"]["impact_iterations"]
+    for name in ("max_projectile_force", "max_bottom_force_increase", "final_penetration"):
+        assert result["attrs"][name] == pytest.approx(full["attrs"][name], rel=ROUND_OFF_NO_RENEWAL), name
+
+
+def test_without_renewals_a_stop_request_is_answered_at_the_next_ledger_pass(work, uninterrupted_no_renewal):
+    shutil.rmtree(work / "ck", ignore_errors=True)
+    job = job_file(work, "stopped-no-renewal", NO_RENEWAL, interval=3600.0)   # none falls due by itself
+    code, out, err = stop_once_checkpointed(KIND, job)   # once released
+    assert code == EXIT_STOPPED, err[-2000:]
+    assert newest_fraction(work / "ck") > 0.0   # a checkpoint past the release
+    (job.parent / "stop-requested").unlink()
+    result = run(job)
+    assert result["resumed_from"]["at"] == "impact"
+    assert result["attrs"]["impact_iterations"] == uninterrupted_no_renewal[0]["attrs"]["impact_iterations"]
 
 
 def _killed_with_checkpoints(work: Path, name: str) -> Path:

@@ -264,19 +264,40 @@ def test_rolling_resistance_reduces_penetration(pairs):
         assert o["max_penetration"] > 0.95 * w["max_penetration"], (o["max_penetration"], w["max_penetration"])
     assert mean(a0, "max_penetration") > 1.25 * mean(aw, "max_penetration")
     assert mean(a0, "final_penetration") > mean(aw, "final_penetration") + 0.1
-    # F_boul "slightly smaller" without rolling (paper: 1757 vs 1786 kN, 2 %), and ΔF_bot too
-    # (paper: 5537 vs 5736 kN, 3.5 %): on the mean of the layers, "not larger" within 2 %
-    # (one layer alone gave +1.3 % for ΔF_bot; the means: F_boul -2.6 %, ΔF_bot +0.5 %, and
-    # -2.7 %, +0.4 % with seeds 2-10 run without the fine phase)
-    for key in ("max_projectile_force", "max_bottom_force_increase"):
-        assert mean(a0, key) < 1.02 * mean(aw, key), key
+
+
+def paired_change(pairs, key):
+    """Per layer, (without rolling) / (with rolling) - 1 of `key`; their mean and standard error."""
+    d = np.array([o["attrs"][key] / w["attrs"][key] - 1 for w, o in pairs])
+    return d, float(d.mean()), float(d.std(ddof=1) / np.sqrt(len(d)))
+
+
+def test_projectile_force_smaller_without_rolling_resistance(pairs):
+    # Paper (Table 2, test 3): F_boul "slightly smaller" without rolling, 1757 vs 1786 kN (-1.6 %).
+    # Each layer's pair shares the layer, so the change is paired; the ordering is taken as
+    # established when the mean over the ten layers lies more than two standard errors below 0.
+    d, m, se = paired_change(pairs, "max_projectile_force")
+    print("max F_boul without/with rolling - 1, per layer:", np.round(d, 4), "mean %.4f, s.e. %.4f" % (m, se))
+    assert m + 2 * se < 0, (m, se, d)
+
+
+@pytest.mark.xfail(strict=True, reason="on the 1.2 m test layer the ten layers' mean change is above zero "
+                   "(simulations/IMPACT.md, 'Results at small scale'): the paper's ordering is not "
+                   "reproduced at this depth; validation/impact.py checks it at the paper's depth")
+def test_bottom_force_smaller_without_rolling_resistance(pairs):
+    # Paper (Table 2, test 3): max ΔF_bot smaller without rolling, 5537 vs 5736 kN (-3.5 %). The
+    # same criterion as for F_boul: the mean paired change more than two standard errors below 0.
+    d, m, se = paired_change(pairs, "max_bottom_force_increase")
+    print("max ΔF_bot without/with rolling - 1, per layer:", np.round(d, 4), "mean %.4f, s.e. %.4f" % (m, se))
+    assert m + 2 * se < 0, (m, se, d)
 
 
 def test_bottom_force_exceeds_and_lags_projectile_force(runs):
     for name in ("v20_b02", "v10_b02", "v20_b0"):
         a = runs[name]["attrs"]
-        # paper: about 3x; measured about 2.1x on a 1 m layer without damping
-        # (with damping 0.2 the ratio falls to ~0.15, see IMPACT.md)
+        # paper: about 3x at 3.89 m deep; measured about 2.1x on this 1.2 m layer without damping
+        # (1.61 with damping 0.2, IMPACT.md "Damping"): the depth sets it, so only "the bottom
+        # sees more than the projectile" is checked here, below the paper's own 3.15-4.24
         assert 1.2 < a["bottom_to_projectile_force_ratio"] < 5.0, (name, a)
         # paper: 18 ms for 3.89 m (210 m/s); 1.2 m at 150-400 m/s is 3-8 ms
         assert 0.002 < a["bottom_force_lag"] < 0.012, (name, a["bottom_force_lag"])

@@ -195,7 +195,7 @@ def test_a_job_whose_threads_differ_from_yades_is_refused(tmp_path):
 
 @pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 @pytest.mark.parametrize("key", ["checkpoint_dir", "checkpoint_interval_s", "checkpoint_max_share",
-                                 "physics_version"])
+                                 "checkpoint_keep", "physics_version"])
 def test_a_job_lacking_a_checkpoint_key_is_refused_naming_it(key, tmp_path):
     kind = KINDS["triaxial"]
     job = _good_job(kind, tmp_path)

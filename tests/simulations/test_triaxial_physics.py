@@ -224,7 +224,7 @@ def test_peak_strength_with_rolling_resistance_matches_paper(scratch_b02):
     assert 0.015 <= e95 <= 0.06, e95
 
 
-def test_rolling_resistance_raises_peak_and_delays_it(scratch_b02, reuse_b0):
+def test_rolling_resistance_raises_peak_delays_it_and_softens_less(scratch_b02, reuse_b0):
     q2, e2 = peak(scratch_b02)
     q0, e0 = peak(reuse_b0)
     # Paper: without rolling resistance the peak is about 40 % lower and comes at
@@ -235,10 +235,17 @@ def test_rolling_resistance_raises_peak_and_delays_it(scratch_b02, reuse_b0):
     # at about 2 % (we allow 3.5 %)
     assert strain_to_95pct_peak(reuse_b0) < strain_to_95pct_peak(scratch_b02)
     assert e0 <= 0.035, e0
-    # softening after the peak, more marked without rolling resistance
+    # Paper: "the post-peak softening is more pronounced without rolling resistance". Compared
+    # at the same axial strain, the end of the run (STRAIN_MAX): the drop from each peak. A
+    # 1,000-grain curve's peak is a noisy maximum, by about +-3 % (strain_to_95pct_peak), so
+    # softening must exceed 5 % and the difference 3 % to be more than that noise.
     a0, a2 = reuse_b0["arrays"], scratch_b02["arrays"]
     soft0 = 1 - a0["deviatoric_stress"][-1] / q0
+    soft2 = 1 - a2["deviatoric_stress"][-1] / q2
+    print("drop from the peak at %.0f %% strain: %.3f without, %.3f with rolling resistance"
+          % (100 * STRAIN_MAX, soft0, soft2))
     assert soft0 > 0.05, soft0
+    assert soft0 > soft2 + 0.03, (soft0, soft2)
 
 
 def test_dense_specimen_contracts_then_dilates(scratch_b02):

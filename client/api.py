@@ -15,6 +15,7 @@ carrying the API's field-level ``detail``.
 
 from __future__ import annotations
 
+import copy
 import json
 import os
 import random
@@ -245,6 +246,7 @@ class Client:
         if self.token:
             headers["Authorization"] = f"Bearer {self.token}"
         self._http = httpx.Client(base_url=self.url, headers=headers, timeout=timeout, transport=transport)
+        self._revalidated: dict[str, tuple[str, Any]] = {}   # path -> (ETag, body) of its last 200
 
     # -- plumbing ---------------------------------------------------------------------------------
 
@@ -322,9 +324,21 @@ class Client:
                                     "name": name}.items() if v is not None}
         return self._json("GET", "/api/studies", params=params)["items"]
 
+    def _json_revalidated(self, path: str) -> Any:
+        """A GET that sends the ETag of the last answer to `path`: on 304 the stored body is returned
+        (a copy), so a poll of a study that has not changed costs the server no body."""
+        known = self._revalidated.get(path)
+        response = self._send("GET", path, headers={"If-None-Match": known[0]} if known else {})
+        if response.status_code == 304 and known:
+            return copy.deepcopy(known[1])
+        body = response.json()
+        if response.headers.get("etag"):
+            self._revalidated[path] = (response.headers["etag"], copy.deepcopy(body))
+        return body
+
     def study(self, study_id: int) -> Study:
         """One study: state, counts of cases by state, progress 0..1."""
-        return self._json("GET", f"/api/studies/{int(study_id)}")
+        return self._json_revalidated(f"/api/studies/{int(study_id)}")
 
     def cases(self, study_id: int) -> list[Case]:
         """Every case of a study (all pages)."""

@@ -91,44 +91,6 @@ def load_spec(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
-UNIT_KEYS = ("stress_unit", "strain_unit")  # a target's units of its csv file, in the study file beside csv
-UNITS_HELP = "stress_unit: Pa, kPa or MPa; strain_unit: 1 or %"
-
-
-def inline_targets(data: dict[str, Any], folder: str | os.PathLike[str]) -> dict[str, Any]:
-    """The spec with each calibration target whose ``csv`` names a file (relative to ``folder``, the
-    study file's) given that file's text and its units instead, as the API takes it:
-    ``csv: {text, stress_unit, strain_unit}``; the units come from the target's own ``stress_unit``
-    and ``strain_unit`` keys, which are then removed. ValueError naming the target if one is missing
-    or the file cannot be read. The input is not changed."""
-    block = data.get("calibrate")
-    if not isinstance(block, dict) or not isinstance(block.get("target"), list):
-        return data
-    targets = []
-    for i, target in enumerate(block["target"]):
-        if not isinstance(target, dict) or not isinstance(target.get("csv"), str):
-            targets.append(target)
-            continue
-        where = f"calibrate.target.{i}"
-        if "confining_pressure_kpa" in target:
-            where += f" (confining_pressure_kpa {target['confining_pressure_kpa']})"
-        missing = [k for k in UNIT_KEYS if target.get(k) in (None, "")]
-        if missing:
-            raise ValueError(f"{where}: csv {target['csv']!r} needs {' and '.join(missing)} beside it, the units "
-                             f"of its columns ({UNITS_HELP})")
-        path = Path(folder) / target["csv"]
-        try:
-            text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's BOM is no part of the header
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{where}: cannot read the csv file {path}: {getattr(exc, 'strerror', None) or exc}") \
-                from None
-        inlined = {k: v for k, v in target.items() if k not in UNIT_KEYS}
-        # YAML reads `strain_unit: 1` as a number; the API's units are strings
-        inlined["csv"] = {"text": text, **{k: str(target[k]) for k in UNIT_KEYS}}
-        targets.append(inlined)
-    return {**data, "calibrate": {**block, "target": targets}}
-
-
 def validate_spec(data: dict[str, Any]) -> tuple[Any, list[Any], list[dict[str, Any]]]:
     """Check a spec with the API's own models: (spec, cases, []) or (None, [], field errors)."""
     from pydantic import ValidationError
@@ -239,6 +201,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         if not isinstance(data.get("calibrate"), dict):
             raise ValueError(f"{args.file} has no calibrate block (free, target, match, trials): "
                              "a sweep is submitted with `grainlab submit`")
+        from simulations.calibration import inline_targets
+
         spec = inline_targets(data, file.parent)
     except ValueError as exc:
         _err(str(exc))
@@ -401,9 +365,38 @@ def cmd_retry(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_workers_slurm(args: argparse.Namespace) -> int:
+    """Write the pilots' sbatch script and submit it (workers/slurm.py): on a cluster's login node, with the
+    deployment's GRAINLAB_ settings in the environment."""
+    from core.config import get_settings
+    from workers.slurm import Pilots, SlurmError, submit
+
+    try:
+        pilots = Pilots(jobs=args.jobs, time=args.time, cpus_per_job=args.cpus_per_job, partition=args.partition,
+                        drain_s=args.drain_s, at_once=args.at_once)
+    except ValueError as exc:
+        _err(str(exc))
+        return EXIT_USAGE
+    folder = Path(args.folder) if args.folder else get_settings().data_dir / "slurm"
+    try:
+        path, job = submit(pilots, folder, dry_run=args.dry_run)
+    except SlurmError as exc:
+        _err(f"sbatch refused the pilots: {exc}")
+        return EXIT_FAILED
+    if args.json:
+        _print_json({"script": str(path), "job": job, "jobs": pilots.jobs, "logs": str(folder)})
+    elif job is None:
+        print(f"wrote {path} (not submitted: sbatch {path})")
+    else:
+        print(f"submitted job {job}: {pilots.jobs} pilot(s) of {pilots.time}; script {path}, logs in {folder}")
+    return EXIT_OK
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     try:
         # a calibration's csv files are read as `calibrate` reads them, so what passes here submits
+        from simulations.calibration import inline_targets
+
         data = inline_targets(load_spec(args.file), Path(args.file).parent)
     except (OSError, ValueError) as exc:
         if args.json:
@@ -504,6 +497,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("validate", "check a study file offline and print its number of cases", cmd_validate)
     p.add_argument("file", help="study file (YAML or JSON)")
+
+    p = command("workers", "start workers elsewhere: `grainlab workers slurm` submits them as Slurm jobs",
+                lambda a: EXIT_USAGE)
+    kinds = p.add_subparsers(dest="where", metavar="WHERE", required=True)
+    p = kinds.add_parser("slurm", help="pilot workers as a Slurm job array (docs/cluster.md, 'Slurm')",
+                         description="Write an sbatch script of pilot workers for this deployment (its GRAINLAB_ "
+                                     "settings) and submit it. Each job runs a Celery worker that takes cases "
+                                     "while its walltime lasts and leaves a running one at a checkpoint.")
+    _globals(p, suppress=True)
+    p.set_defaults(func=cmd_workers_slurm)
+    p.add_argument("--jobs", type=int, required=True, help="array tasks, one pilot each")
+    p.add_argument("--time", required=True, help="walltime per job, [D-]HH:MM:SS")
+    p.add_argument("--partition", help="Slurm partition (default: the cluster's default)")
+    p.add_argument("--cpus-per-job", type=int, default=1, help="CPUs per job, one case on each (default 1)")
+    p.add_argument("--drain-s", type=float, default=300.0,
+                   help="stop the worker this long before the walltime ends, so that its case checkpoints "
+                        "(default 300)")
+    p.add_argument("--at-once", type=int, help="array tasks running at once (sbatch's --array=1-N%%K)")
+    p.add_argument("--folder", help="where the script and the jobs' logs go (default DATA_DIR/slurm)")
+    p.add_argument("--dry-run", action="store_true", help="write the script, do not submit it")
     return parser
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from functools import lru_cache
 from pathlib import Path
 from typing import Literal
@@ -9,7 +10,16 @@ from typing import Literal
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parent.parent  # the checkout; for an installed grainlab, its site-packages
+
+
+def default_data_dir() -> Path:
+    """``var/`` of the checkout when grainlab runs from one (``make up``); installed with ``pip install .``,
+    the user's data directory (``$XDG_DATA_HOME/grainlab``, else ``~/.local/share/grainlab``), never a
+    folder beside the installed packages."""
+    if (ROOT / "pyproject.toml").is_file():
+        return ROOT / "var"
+    return Path(os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share") / "grainlab"
 
 
 class Settings(BaseSettings):
@@ -17,7 +27,9 @@ class Settings(BaseSettings):
 
     model_config = SettingsConfigDict(env_prefix="GRAINLAB_", extra="ignore")
 
-    data_dir: Path = Field(ROOT / "var", description="Results, specimens, logs and the default SQLite file.")
+    data_dir: Path = Field(default_factory=default_data_dir, description=(
+        "Results, specimens, logs and the default SQLite file; var/ of the checkout, or the user's data "
+        "directory for an installed grainlab."))
     database_url: str = Field("", description="SQLAlchemy URL; empty means SQLite under data_dir.")
     redis_url: str = "redis://127.0.0.1:6379/0"
     queue: str = Field("grainlab", pattern=r"^[\w.-]+$", description="Celery queue name (one per deployment).")
@@ -52,8 +64,9 @@ class Settings(BaseSettings):
         "they started from fails."))
     max_cases_per_study: int = Field(1000, ge=1)
     max_body_bytes: int = Field(1_000_000, ge=1024)
-    rate_limit_per_min: float = Field(120.0, ge=0, description="Study submissions (and previews) a minute per caller "
-                                                                 "(bursts of as many); 0 turns the limit off.")
+    rate_limit_per_min: float = Field(120.0, ge=0, description=(
+        "Study submissions (and previews) in any minute per caller (bursts of as many), counted in Redis "
+        "across every API process of the queue; 0 turns the limit off."))
     allowed_origins: str = Field("", description="Comma-separated extra origins allowed to send writes "
                                                  "(the API's own origin always is).")
     allowed_hosts: str = Field("", description=(
@@ -64,8 +77,9 @@ class Settings(BaseSettings):
         "Comma-separated addresses or networks (CIDR) of reverse proxies whose X-Forwarded-For, "
         "X-Forwarded-Host and X-Forwarded-Proto are believed; from anyone else they are ignored."))
     auth_failures_per_min: float = Field(10.0, ge=0, description=(
-        "Failed authentications a minute per client address (bursts of as many); past them every "
-        "authenticated request from that address gets 429 until the bucket refills. 0 turns it off."))
+        "Failed authentications in any minute per client address, counted in Redis across every API process "
+        "of the queue; past them every authenticated request from that address gets 429 until the oldest "
+        "failure is a minute old. 0 turns it off."))
     heartbeat_s: float = Field(5.0, gt=0, description=(
         "A worker's beat: its beacon for /api/health is renewed this often and lasts 3 beats; "
         "it sweeps every 2 beats."))
@@ -73,6 +87,12 @@ class Settings(BaseSettings):
         "A running attempt whose heartbeat (about every second while YADE runs) is this old is taken "
         "for lost and its case requeued by a sweep."))
     max_infra_retries: int = Field(3, ge=0)
+    worker_ends_at: float = Field(0.0, ge=0, description=(
+        "The Unix time at which this worker is stopped (a Slurm pilot's walltime less its drain, set by "
+        "its sbatch script; 0: never). It takes no case whose expected duration exceeds the time left."))
+    db_patience_s: float = Field(1800.0, gt=0, description=(
+        "How long a worker goes on retrying, with backoff, to store a finished case while the database "
+        "cannot be reached; past it the case is left running, and a sweep requeues it once the database is back."))
 
     @field_validator("prepare_threads", mode="before")
     @classmethod

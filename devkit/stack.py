@@ -17,10 +17,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import httpx
+from sqlalchemy import create_engine, text
 
 ROOT = Path(__file__).resolve().parent.parent
 TOKEN = "test-token"  # a throwaway stack's write token
 REDIS_URL = os.environ.get("GRAINLAB_TEST_REDIS_URL", "redis://127.0.0.1:6379/0")  # the Redis its stacks share
+PG_URL = os.environ.get("GRAINLAB_TEST_PG_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+
+
+def pg_schema_url() -> str:
+    """A fresh schema in the local PostgreSQL `test` database, so that stacks never share tables."""
+    schema = f"gl_{uuid.uuid4().hex[:10]}"
+    engine = create_engine(PG_URL)
+    with engine.begin() as conn:
+        conn.execute(text(f'CREATE SCHEMA "{schema}"'))
+    engine.dispose()
+    return f"{PG_URL}?options=-csearch_path%3D{schema}"
 
 
 def wait_for(predicate, timeout: float, what: str, step: float = 0.3):

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from functools import lru_cache
+from typing import TypeVar
 
 from sqlalchemy import create_engine, event, exc
 from sqlalchemy.engine import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from core.config import get_settings
+
+T = TypeVar("T")
 
 
 def make_engine(url: str) -> Engine:
@@ -28,7 +32,34 @@ def make_engine(url: str) -> Engine:
             cur.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20,
+                         connect_args=NETWORK_TIMEOUTS if url.startswith("postgresql") else {})
+
+
+# libpq's: a cut link to the database shows as an error within seconds instead of TCP's minutes
+NETWORK_TIMEOUTS = {"connect_timeout": 5, "tcp_user_timeout": 10_000, "keepalives": 1, "keepalives_idle": 10,
+                    "keepalives_interval": 5, "keepalives_count": 3}
+UNREACHABLE = (exc.OperationalError, exc.InterfaceError)  # what a lost or refused connection raises
+
+
+def why_unreachable(error: Exception) -> str:
+    """The first line of the driver's message (its address and reason), for a log line."""
+    return str(getattr(error, "orig", None) or error).strip().splitlines()[0][:200]
+
+
+def retried(action: Callable[[], T], *, what: str, patience_s: float, log: logging.Logger) -> T:
+    """``action()``, tried again with backoff (1, 2, 4 ... 30 s) while the database cannot be reached,
+    for up to ``patience_s``; then its last error is raised."""
+    deadline, delay = time.monotonic() + patience_s, 1.0
+    while True:
+        try:
+            return action()
+        except UNREACHABLE as error:
+            if time.monotonic() + delay > deadline:
+                raise
+            log.warning("the database is unreachable (%s); %s again in %.0f s", why_unreachable(error), what, delay)
+            time.sleep(delay)
+            delay = min(2 * delay, 30.0)
 
 
 _init_lock = threading.Lock()

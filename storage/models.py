@@ -10,7 +10,9 @@ from datetime import datetime, timezone
 from typing import Any
 
 from sqlalchemy import JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, String, Text, UniqueConstraint
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.ext.compiler import compiles
+from sqlalchemy.orm import DeclarativeBase, Mapped, Session, mapped_column, relationship
+from sqlalchemy.sql.expression import FunctionElement, select
 from sqlalchemy.types import TypeDecorator
 
 LAYOUT_VERSION = 1
@@ -35,6 +37,35 @@ class UTCDateTime(TypeDecorator):
         if value is not None and value.tzinfo is None:
             return value.replace(tzinfo=timezone.utc)
         return value
+
+
+class db_now(FunctionElement):
+    """The database's clock, in UTC: what heartbeats, staleness and a study's version are measured
+    by, so that they do not depend on the hosts' clocks agreeing (docs/cluster.md, "Clocks")."""
+
+    type = UTCDateTime()
+    inherit_cache = True
+    name = "db_now"
+
+
+@compiles(db_now)
+def _db_now(element, compiler, **kw) -> str:
+    return "CURRENT_TIMESTAMP"
+
+
+@compiles(db_now, "postgresql")
+def _db_now_postgresql(element, compiler, **kw) -> str:
+    return "statement_timestamp()"  # the statement's time, not its transaction's
+
+
+@compiles(db_now, "sqlite")
+def _db_now_sqlite(element, compiler, **kw) -> str:
+    return "strftime('%Y-%m-%d %H:%M:%f', 'now')"  # CURRENT_TIMESTAMP has whole seconds only
+
+
+def db_clock(session: Session) -> datetime:
+    """The database's time now."""
+    return session.scalar(select(db_now()))
 
 
 class Base(DeclarativeBase):
@@ -67,6 +98,7 @@ class Trial(Base):
     per target (those cases carry its number in their point), and the misfit they scored."""
 
     __tablename__ = "trials"
+    __mapper_args__ = {"eager_defaults": True}  # its db_now() times read back at the flush
 
     id: Mapped[int] = mapped_column(primary_key=True)
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"), index=True)
@@ -77,7 +109,7 @@ class Trial(Base):
     parts: Mapped[list[Any]] = mapped_column(default=list)  # per target: each matched quantity's misfit
     reason: Mapped[str | None] = mapped_column(Text, default=None)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
-    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=db_now(), onupdate=db_now())
 
     study: Mapped[Study] = relationship(back_populates="trials")
 
@@ -105,6 +137,7 @@ class Specimen(Base):
 
 class Case(Base):
     __tablename__ = "cases"
+    __mapper_args__ = {"eager_defaults": True}  # its db_now() times read back at the flush
 
     id: Mapped[int] = mapped_column(primary_key=True)
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id"), index=True)
@@ -124,7 +157,7 @@ class Case(Base):
     reason: Mapped[str | None] = mapped_column(Text, default=None)
     priority: Mapped[int] = mapped_column(default=0)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
-    updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=db_now(), onupdate=db_now())
 
     study: Mapped[Study] = relationship(back_populates="cases")
     attempts: Mapped[list[Attempt]] = relationship(back_populates="case", order_by="Attempt.number")
@@ -137,13 +170,14 @@ class Attempt(Base):
     """One try at running a case: who ran it, when, and how it ended."""
 
     __tablename__ = "attempts"
+    __mapper_args__ = {"eager_defaults": True}  # its db_now() times read back at the flush
 
     id: Mapped[int] = mapped_column(primary_key=True)
     case_id: Mapped[int] = mapped_column(ForeignKey("cases.id"), index=True)
     number: Mapped[int]
     worker: Mapped[str | None] = mapped_column(String(200), default=None)
-    started_at: Mapped[datetime] = mapped_column(default=utcnow)
-    heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime] = mapped_column(default=db_now())
+    heartbeat_at: Mapped[datetime] = mapped_column(default=db_now())
     ended_at: Mapped[datetime | None] = mapped_column(default=None)
     # running|done|failed|cancelled|lost (its worker stopped beating)|interrupted (its worker stopped)
     # |timed_out (stopped at case_time_limit_s)
@@ -156,3 +190,6 @@ class Attempt(Base):
     checkpoint: Mapped[dict[str, Any] | None] = mapped_column(JSON(none_as_null=True), default=None)
 
     case: Mapped[Case] = relationship(back_populates="attempts")
+
+    # a sweep reads the running attempts, and their beats, off this index alone
+    __table_args__ = (Index("ix_attempts_outcome_heartbeat", "outcome", "heartbeat_at"),)

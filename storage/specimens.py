@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
-from .models import Case, Specimen, utcnow
+from .models import Case, Specimen, db_clock, db_now
 
 
 def get_specimen(*, session: Session, specimen_id: str) -> Specimen | None:
@@ -17,11 +17,11 @@ def get_specimen(*, session: Session, specimen_id: str) -> Specimen | None:
 
 def claim_specimen(*, session: Session, specimen_id: str, worker: str, stale_after_s: float) -> bool:
     """Take the preparation of a pending specimen (or one whose preparer stopped beating)."""
-    stale = utcnow() - timedelta(seconds=stale_after_s)
+    stale = db_clock(session) - timedelta(seconds=stale_after_s)
     won = session.execute(update(Specimen).where(
         Specimen.id == specimen_id,
         (Specimen.state == "pending") | ((Specimen.state == "preparing") & (Specimen.heartbeat_at < stale)),
-    ).values(state="preparing", worker=worker, heartbeat_at=utcnow(), reason=None))
+    ).values(state="preparing", worker=worker, heartbeat_at=db_now(), reason=None))
     if won.rowcount != 1:
         return False
     session.execute(update(Case).where(Case.specimen_id == specimen_id, Case.state == "queued")
@@ -31,7 +31,7 @@ def claim_specimen(*, session: Session, specimen_id: str, worker: str, stale_aft
 
 def beat_specimen(*, session: Session, specimen_id: str, status: dict[str, Any] | None = None) -> None:
     """Heartbeat of a preparation; ``status`` (phase, fraction, ETA) is shown on the cases waiting on it."""
-    session.execute(update(Specimen).where(Specimen.id == specimen_id).values(heartbeat_at=utcnow()))
+    session.execute(update(Specimen).where(Specimen.id == specimen_id).values(heartbeat_at=db_now()))
     if status is not None:
         session.execute(update(Case).where(Case.specimen_id == specimen_id, Case.state == "preparing")
                         .values(status=status))
@@ -40,7 +40,7 @@ def beat_specimen(*, session: Session, specimen_id: str, status: dict[str, Any] 
 def finish_specimen(*, session: Session, specimen_id: str, ok: bool, path: str | None = None,
                     checksum: str | None = None, info: dict[str, Any] | None = None,
                     reason: str | None = None) -> None:
-    values: dict[str, Any] = {"state": "ready" if ok else "failed", "reason": reason, "heartbeat_at": utcnow()}
+    values: dict[str, Any] = {"state": "ready" if ok else "failed", "reason": reason, "heartbeat_at": db_now()}
     if ok:
         values.update(path=path, checksum=checksum, info=info or {})
     session.execute(update(Specimen).where(Specimen.id == specimen_id).values(**values))
@@ -72,7 +72,7 @@ def cases_waiting_on(*, session: Session, specimen_id: str) -> list[tuple[int, i
 
 def reset_stale(*, session: Session, older_than_s: float) -> list[str]:
     """Specimens whose preparer stopped beating go back to pending (their cases to queued)."""
-    limit = utcnow() - timedelta(seconds=older_than_s)
+    limit = db_clock(session) - timedelta(seconds=older_than_s)
     ids = list(session.scalars(select(Specimen.id).where(Specimen.state == "preparing",
                                                          Specimen.heartbeat_at < limit)))
     for specimen_id in ids:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from pydantic import BaseModel
-from sqlalchemy import Integer, func, select
+from sqlalchemy import Integer, false, func, select
 from sqlalchemy.orm import Session
 
 from simulations import get_kind
@@ -81,7 +81,8 @@ def list_studies(*, session: Session, offset: int = 0, limit: int = 50, kind: st
     if name:
         query = query.where(Study.name.contains(name))
     if state:
-        query = query.where(Study.id.in_(_study_ids_in_state(state)))
+        query = query.where((Study.calibration_state.is_(None) & Study.id.in_(_study_ids_in_state(state)))
+                            | _calibrations_in_state(state))
     total = session.scalar(select(func.count()).select_from(query.subquery())) or 0
     rows = session.scalars(query.order_by(Study.id.desc()).offset(offset).limit(limit)).all()
     return list(rows), total
@@ -107,6 +108,19 @@ def _study_ids_in_state(state: str):
     return select(per.c.sid).where(cond)
 
 
+def _calibrations_in_state(state: str):
+    """Calibrations whose state, as api.views.study_public gives it, is ``state``: their own state, a
+    running one "queued" until one of its cases has left the queue."""
+    left_queue = select(Case.study_id).where(Case.state != "queued")
+    if state in ("done", "failed", "cancelled"):
+        return Study.calibration_state == state
+    if state == "running":
+        return (Study.calibration_state == "running") & Study.id.in_(left_queue)
+    if state == "queued":
+        return (Study.calibration_state == "running") & Study.id.not_in(left_queue)
+    return false()
+
+
 def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str, Any]]:
     """Per study: counts of cases by state and summed progress, in one query.
 
@@ -123,16 +137,19 @@ def case_counts(*, session: Session, study_ids: list[int]) -> dict[int, dict[str
     return out
 
 
-def study_version(*, session: Session, study_id: int) -> tuple:
+def study_version(*, session: Session, study_id: int) -> tuple | None:
     """Changes whenever any of the study's cases changes (state, progress, summary): the
-    latest update time and the number of cases, read off one index; and a calibration's trials and state."""
+    latest update time and the number of cases, read off one index; and a calibration's trials and state.
+    None when there is no such study."""
     latest, n = session.execute(select(func.max(Case.updated_at), func.count())
                                 .where(Case.study_id == study_id)).one()
     # a calibration also changes when a trial is scored or it concludes
-    scored, state = session.execute(select(func.max(Trial.updated_at), Study.calibration_state)
-                                    .select_from(Study).outerjoin(Trial, Trial.study_id == Study.id)
-                                    .where(Study.id == study_id).group_by(Study.calibration_state)).one_or_none() \
-        or (None, None)
+    row = session.execute(select(func.max(Trial.updated_at), Study.calibration_state)
+                          .select_from(Study).outerjoin(Trial, Trial.study_id == Study.id)
+                          .where(Study.id == study_id).group_by(Study.calibration_state)).one_or_none()
+    if row is None:
+        return None
+    scored, state = row
     return (latest.isoformat() if latest else None, n, scored.isoformat() if scored else None, state)
 
 

@@ -8,7 +8,7 @@ from pydantic import BaseModel
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from .models import Case, Study, Trial, utcnow
+from .models import Case, Study, Trial, db_now
 from .studies import add_cases
 
 
@@ -70,5 +70,5 @@ def score(*, session: Session, trial: Trial, state: str, misfit: float | None = 
     if (trial.state, trial.misfit, trial.parts, trial.reason) == fresh:
         return False
     trial.state, trial.misfit, trial.parts, trial.reason = fresh
-    trial.updated_at = utcnow()
+    trial.updated_at = db_now()
     return True

@@ -82,6 +82,12 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
                     else:
                         tail.append(line.rstrip("\n"))
 
+        def beat() -> None:
+            """A tick while the child writes its checkpoint: the attempt keeps beating meanwhile."""
+            with lock:
+                snapshot = dict(latest) if latest else None
+            on_tick(snapshot)
+
         reader = threading.Thread(target=pump, daemon=True)
         reader.start()
         outcome = ChildOutcome(returncode=None, tail="")
@@ -94,7 +100,7 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
                     pass
                 if interrupted():
                     outcome.interrupted = True
-                    outcome.checkpointed = stop_at_checkpoint(proc, request_stop)
+                    outcome.checkpointed = stop_at_checkpoint(proc, request_stop, beat=beat)
                     break
                 with lock:
                     snapshot = dict(latest) if latest else None
@@ -103,7 +109,7 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
                     break
                 if time.monotonic() - start > time_limit_s:
                     outcome.timed_out = True
-                    outcome.checkpointed = stop_at_checkpoint(proc, request_stop)
+                    outcome.checkpointed = stop_at_checkpoint(proc, request_stop, beat=beat)
                     break
         finally:
             if proc.poll() is None:
@@ -120,14 +126,22 @@ def run_child(argv: list[str], *, env: dict[str, str], log_path: Path, time_limi
 
 
 def stop_at_checkpoint(proc: subprocess.Popen, request_stop: Callable[[], None] | None,
-                       grace_s: float = STOP_GRACE_S) -> bool:
+                       grace_s: float = STOP_GRACE_S, beat: Callable[[], None] | None = None,
+                       tick_s: float = 1.0) -> bool:
     """Ask the child to write a checkpoint and exit, wait ``grace_s`` for it, then kill what is left.
+    ``beat()`` is called every ``tick_s`` meanwhile, so that the grace is not taken for a silence.
     Whether it exited at a checkpoint (EXIT_STOPPED). Without ``request_stop`` it is killed at once."""
     if request_stop is not None:
         try:
             request_stop()
-            proc.wait(timeout=grace_s)
-        except (OSError, subprocess.TimeoutExpired):
+            deadline = time.monotonic() + grace_s
+            while proc.poll() is None and time.monotonic() < deadline:
+                try:
+                    proc.wait(timeout=min(tick_s, max(0.0, deadline - time.monotonic())))
+                except subprocess.TimeoutExpired:
+                    if beat is not None:
+                        beat()
+        except OSError:
             pass
     if proc.poll() is None:
         _kill_group(proc)

@@ -10,10 +10,12 @@ import functools
 import logging
 import os
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
@@ -27,7 +29,7 @@ from storage import cases as case_store
 from storage import files, results
 from storage import specimens as specimen_store
 from storage import trials as trial_store
-from storage.db import session_scope
+from storage.db import UNREACHABLE, retried, session_scope, why_unreachable
 from storage.provenance import UNKNOWN
 from storage.studies import NotFound
 
@@ -36,6 +38,27 @@ from . import dispatch, stopping
 from .child import ChildOutcome, run_child
 
 log = logging.getLogger("grainlab.worker")
+T = TypeVar("T")
+
+
+def _stored(what: str, action: Callable[[Any], T]) -> T:
+    """``action(session)`` in one transaction, tried again while the database cannot be reached, for up to
+    db_patience_s (docs/cluster.md, "The database host cut off")."""
+    def once() -> T:
+        with session_scope() as session:
+            return action(session)
+    return retried(once, what=what, patience_s=get_settings().db_patience_s, log=log)
+
+
+def _beat(what: str, action: Callable[[Any], T], unreachable: T) -> T:
+    """A heartbeat's ``action(session)``; ``unreachable`` when the database cannot be reached, so that the
+    YADE child runs on through an outage and the next beat tries again."""
+    try:
+        with session_scope() as session:
+            return action(session)
+    except UNREACHABLE as error:
+        log.warning("%s: the database is unreachable, the child runs on (%s)", what, why_unreachable(error))
+        return unreachable
 
 
 def worker_yade_version() -> str | None:
@@ -67,7 +90,8 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
     threads = child_threads(settings, mode)
     job = write_job(kind=kind, params=params, mode=mode, specimen_path=specimen, output_dir=out_dir, threads=threads,
                     checkpoint_dir=checkpoints, checkpoint_interval_s=settings.checkpoint_interval_s,
-                    checkpoint_max_share=settings.checkpoint_max_share)
+                    checkpoint_max_share=settings.checkpoint_max_share,
+                    checkpoint_keep=checkpoints is not None)  # removed by _finish once the result is stored
     argv = command(kind=kind, job_path=job, threads=threads, launcher=settings.yade_command)
     return run_child([*isolation_prefix(), *argv], env=child_env(threads, settings.yade_allocator),
                      log_path=out_dir / "yade.log", time_limit_s=settings.case_time_limit_s, on_tick=on_tick,
@@ -125,6 +149,7 @@ def run_case(case_id: int) -> None:
             return
         if case.state != "queued":
             return
+        _leave_if_no_time(session, case)
         specimen = specimen_store.get_specimen(session=session, specimen_id=case.specimen_id)
         if specimen is None or specimen.state != "ready":
             need_prepare = specimen is not None and specimen.state == "pending"
@@ -156,9 +181,9 @@ def run_case(case_id: int) -> None:
 
     def on_tick(progress: dict[str, Any] | None) -> bool:
         fraction, status = _status(progress, started)
-        with session_scope() as session:
-            state = case_store.record_progress(session=session, case_id=case_id, attempt_id=attempt_id,
-                                               progress=fraction, status=status, **marks(progress))
+        state = _beat(f"case {case_id}", lambda session: case_store.record_progress(
+            session=session, case_id=case_id, attempt_id=attempt_id, progress=fraction, status=status,
+            **marks(progress)), unreachable="running")
         return state == "running"
 
     try:
@@ -183,19 +208,37 @@ def run_case(case_id: int) -> None:
     shutil.rmtree(out_dir, ignore_errors=True)
 
 
+def _leave_if_no_time(session, case) -> None:
+    """A worker with an end (a Slurm pilot's walltime, worker_ends_at) leaves a case it cannot finish in
+    the time left, by the study's done cases, to another worker, and stops: its job ends early."""
+    ends_at = get_settings().worker_ends_at
+    expected = case_store.expected_duration_s(session=session, study_id=case.study_id) if ends_at else None
+    if expected is None:
+        return
+    needed, left = expected * (1.0 - case.progress), ends_at - time.time()  # a resumed case needs only the rest
+    if needed > left:
+        log.info("case %s: needs about %.0f s, %.0f s left before this worker's end; left to another worker",
+                 case.id, needed, left)
+        os.kill(os.getppid(), signal.SIGTERM)  # the main process's warm shutdown: this worker takes no more
+        raise stopping.Interrupted(f"{left:.0f} s left before the worker's end, about {needed:.0f} s needed")
+
+
 def _requeue(case_id: int, attempt_id: int, outcome: str, reason: str, out_dir: Path) -> None:
     """An attempt ended through no fault of the case (``interrupted``: the worker's stop; ``timed_out``:
     the time limit, after a checkpoint): it is closed so, not as a failure, and the case is queued
     again at once, to resume from its checkpoints. After a stop its Celery message goes back to the
     queue (workers/stopping.py); after a time limit it is sent anew."""
-    with session_scope() as session:
-        case_store.requeue_case(session=session, case_id=case_id, attempt_id=attempt_id,
-                                outcome=outcome, reason=reason)
-    log.info("case %s %s and requeued: %s", case_id, outcome, reason)
+    requeued = _stored(f"requeuing case {case_id}", lambda session: case_store.requeue_case(
+        session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, reason=reason))
+    if requeued:
+        log.info("case %s %s and requeued: %s", case_id, outcome, reason)
+    else:  # a stale attempt: another has the case now
+        log.warning("case %s: attempt %s had already ended; not requeued (%s)", case_id, attempt_id, reason)
     shutil.rmtree(out_dir, ignore_errors=True)
     if outcome == "interrupted":
         raise stopping.Interrupted(reason)
-    dispatch.dispatch_queued({case_id})
+    if requeued:
+        dispatch.dispatch_queued({case_id})
 
 
 def _after_time_limit(case_id: int, attempt_id: int, reason: str, wrote_checkpoint: bool, out_dir: Path) -> None:
@@ -267,9 +310,18 @@ def _scalar(value: Any):
 def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
     if kwargs.get("reason"):  # shown to every reader: no machine paths, tokens or YADE's cookie
         kwargs["reason"] = redact.log_text(kwargs["reason"], settings=get_settings())
-    with session_scope() as session:
-        case_store.finish_case(session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, **kwargs)
-        calibration = trial_store.running_calibration_of(session=session, case_id=case_id)
+    def close(session) -> tuple[bool, int | None]:
+        closed = case_store.finish_case(session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome,
+                                        **kwargs)
+        return closed, trial_store.running_calibration_of(session=session, case_id=case_id) if closed else None
+
+    closed, calibration = _stored(f"storing case {case_id} ({outcome})", close)
+    if not closed:  # a stale attempt (taken for lost, replaced): the case and its checkpoints are another's now
+        log.warning("case %s: attempt %s had already ended; its late outcome (%s) is refused", case_id,
+                    attempt_id, outcome)
+        if kwargs.get("result_path"):
+            files.resolve(kwargs["result_path"]).unlink(missing_ok=True)
+        return
     shutil.rmtree(files.case_checkpoints(case_id), ignore_errors=True)  # the case is over: nothing resumes
     log.info("case %s %s %s", case_id, outcome, kwargs.get("reason") or "")
     if calibration is not None:  # its trial may be scored, and the next one proposed
@@ -321,10 +373,12 @@ def prepare_specimen(specimen_id: str) -> None:
     def on_tick(progress: dict[str, Any] | None) -> bool:
         """Beat, show progress on the waiting cases; stop when no case waits any more (all cancelled)."""
         fraction, status = _status(progress, started)
-        with session_scope() as session:
+
+        def beat(session) -> bool:
             specimen_store.beat_specimen(session=session, specimen_id=specimen_id,
                                          status={**status, "phase": "prepare", "specimen_fraction": fraction})
             return specimen_store.still_wanted(session=session, specimen_id=specimen_id)
+        return _beat(f"specimen {specimen_id}", beat, unreachable=True)
 
     try:
         outcome = _launch(kind_name, params, "prepare", target, out_dir, on_tick)
@@ -354,10 +408,9 @@ def prepare_specimen(specimen_id: str) -> None:
             ok, reason = False, f"specimen not stored: {exc}"
     else:
         reason = outcome.reason() if not outcome.ok else "YADE did not write the specimen"
-    with session_scope() as session:
-        specimen_store.finish_specimen(session=session, specimen_id=specimen_id, ok=ok, path=relative,
-                                       checksum=checksum, info=info,
-                                       reason=reason and redact.log_text(reason, settings=settings))
+    _stored(f"storing specimen {specimen_id}", lambda session: specimen_store.finish_specimen(
+        session=session, specimen_id=specimen_id, ok=ok, path=relative, checksum=checksum, info=info,
+        reason=reason and redact.log_text(reason, settings=settings)))
     shutil.rmtree(out_dir, ignore_errors=True)
     _dispatch_waiting(specimen_id)
 

@@ -10,8 +10,8 @@ import pytest
 import xarray as xr
 import yaml
 
-from devkit import synthetic
 from client.api import ApiError, Client, ServerError, StudyFailed
+from devkit import synthetic
 from tests.stack import TOKEN, free_port
 
 from .conftest import FIG2_SPEC, TRIAXIAL_VARIABLES, small_spec
@@ -49,6 +49,16 @@ def test_listing_and_study(gl, done_study):
     listed = gl.studies(limit=10)
     assert done_study["id"] in [s["id"] for s in listed]
     assert gl.study(done_study["id"])["progress"] == pytest.approx(1.0)
+
+
+def test_polling_a_study_revalidates_it_with_its_etag(gl, done_study):
+    # a fresh client: its first read is a 200 with the study's ETag, the next an empty 304
+    with Client(gl.url, gl.token) as fresh:
+        statuses = []
+        fresh._http.event_hooks["response"].append(lambda r: statuses.append(r.status_code))
+        first, again = fresh.study(done_study["id"]), fresh.study(done_study["id"])
+    assert statuses == [200, 304]
+    assert again == first and again is not first and again["state"] == "done"
 
 
 @pytest.mark.parametrize("suffix", ["yaml", "json"])

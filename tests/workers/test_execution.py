@@ -72,7 +72,9 @@ def test_cancelling_every_waiting_case_stops_the_specimen_preparation(fresh_stac
         assert yade_children(fresh_stack)
         assert c.post(f"/api/studies/{study['id']}/cancel").status_code == 200
         wait_for(lambda: not yade_children(fresh_stack), 15, "the preparing YADE child gone", step=0.2)
-        specimen = c.get(f"/api/specimens/{case['specimen']}").json()
+        # the worker closes the specimen after its child has exited, so the record may lag by a moment
+        specimen = wait_for(lambda: (lambda s: s if s["state"] != "preparing" else None)(
+            c.get(f"/api/specimens/{case['specimen']}").json()), 15, "the specimen closed", step=0.2)
     # back to pending, not failed: a later study with the same specimen prepares it afresh
     assert specimen["state"] == "pending" and "cancelled" in specimen["reason"], specimen
 

@@ -22,7 +22,7 @@ import numpy as np  # noqa: E402
 import yade_checkpoint as yk  # noqa: E402
 from yade import pack  # noqa: E402
 
-n, steps, repeat, out = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+n, steps, repeat, ck_dir = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 side = (n * 4.0 * 2 ** 0.5 * 0.1 ** 3) ** (1.0 / 3.0)   # a hexagonal packing of n grains of 0.1 m
 O.materials.append(CohFrictMat(young=1e8, poisson=0.3, frictionAngle=0.5, density=2600,
                                momentRotationLaw=True, alphaKr=0.2))
@@ -45,8 +45,9 @@ contacts = O.interactions.countReal()
 
 
 class Job:   # what Checkpoints reads of a job
-    checkpoint_dir, checkpoint_interval_s, checkpoint_max_share = out, 1.0, 1.0
+    checkpoint_dir, checkpoint_interval_s, checkpoint_max_share, checkpoint_keep = ck_dir, 1.0, 1.0, False
     specimen_key, params, physics_version, threads = "bench", {"n_particles": n}, 0, O.numThreads
+    out = None   # no output folder: no stop request to look for
 
 
 ck = yk.Checkpoints(Job, "bench")
@@ -54,7 +55,7 @@ records = {k: np.zeros(400) for k in ("axial_strain", "deviatoric_stress", "volu
 for _ in range(repeat):
     ck.save({"bench": True}, records)
     O.run(1, True)   # a new iteration: a new folder
-folder = os.path.join(out, sorted(os.listdir(out))[-1])
+folder = os.path.join(ck_dir, sorted(os.listdir(ck_dir))[-1])
 t0 = time.time()
 O.run(steps, True)
 ms_per_step = (time.time() - t0) / steps * 1e3

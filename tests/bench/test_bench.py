@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from validation import claims
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -53,7 +55,8 @@ def test_sharing_prepares_one_specimen_per_pressure(tmp_path, redis_url):
     assert len(result["direct_cases"]) == len(result["service_cases"]) == 6
     assert all(c["shear_steps"] > 0 for c in result["direct_cases"] + result["service_cases"])
     assert result["direct_wall_s"] < result["unshared_direct_s"]
-    assert (report / "fig3.png").exists() and "| claim |" in (report / "README.md").read_text()
+    # the report beside it: the figure and its checks of the paper's claims
+    assert (report / "fig3.png").exists() and claims.SECTION in (report / "README.md").read_text()
 
 
 def test_overhead_and_bookkeeping_run(redis_url):

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import pytest
 import redis
-from sqlalchemy import create_engine, text
 
-from tests.stack import PG_URL, REDIS_URL, TOKEN, Stack
+from tests.stack import REDIS_URL, TOKEN, Stack, pg_schema_url
 
 
 @pytest.fixture(scope="session")
@@ -23,22 +22,12 @@ def redis_url() -> str:
     return REDIS_URL
 
 
-def _pg_schema_url() -> str:
-    """A fresh schema in the local PostgreSQL `test` database, so runs never share tables."""
-    schema = f"gl_{uuid.uuid4().hex[:10]}"
-    engine = create_engine(PG_URL)
-    with engine.begin() as conn:
-        conn.execute(text(f'CREATE SCHEMA "{schema}"'))
-    engine.dispose()
-    return f"{PG_URL}?options=-csearch_path%3D{schema}"
-
-
 @pytest.fixture(params=["sqlite", "postgresql"])
 def database_url(request, tmp_path) -> str:
     """Each storage test runs against both backends."""
     if request.param == "sqlite":
         return f"sqlite:///{tmp_path / 'grainlab.sqlite'}"
-    return _pg_schema_url()
+    return pg_schema_url()
 
 
 @pytest.fixture
@@ -81,7 +70,7 @@ def stack(tmp_path_factory, redis_url):
 @pytest.fixture(scope="session")
 def pg_stack(tmp_path_factory, redis_url):
     """The same stack on PostgreSQL."""
-    s = Stack(data_dir=tmp_path_factory.mktemp("pgstack"), database_url=_pg_schema_url())
+    s = Stack(data_dir=tmp_path_factory.mktemp("pgstack"), database_url=pg_schema_url())
     s.start()
     yield s
     s.stop_all()

@@ -52,11 +52,11 @@ class FuzzRun:
 
 
 def run(url: str, token: str, *, examples: int, seed: int, phases: str = PHASES, cwd: Path | None = None,
-        timeout: float = 600, extra: tuple[str, ...] = ()) -> FuzzRun:
+        timeout: float = 600, extra: tuple[str, ...] = (), workers: int = 2) -> FuzzRun:
     """One Schemathesis run against ``url`` (its /openapi.json)."""
     argv = [ST, "--config-file", str(HERE / "schemathesis.toml"), "run", f"{url}/openapi.json",
             "-H", f"Authorization: Bearer {token}", "--phases", phases, "--max-examples", str(examples),
-            "--seed", str(seed), "--workers", "2", "--request-timeout", "20", "--no-color",
+            "--seed", str(seed), "--workers", str(workers), "--request-timeout", "20", "--no-color",
             "--exclude-path", "/api/health", "--exclude-path-regex", r"/events$", *extra]
     env = {**os.environ, "SCHEMATHESIS_HOOKS": "tests.reliability.fuzz_hooks",
            "PYTHONPATH": os.pathsep.join([str(HERE.parents[1]), os.environ.get("PYTHONPATH", "")])}

@@ -38,8 +38,9 @@ def test_schemathesis_every_check_fuzzing_and_stateful_links(api):
     # This stack has no worker on its queue, so its health answers 503 (documented) by design:
     health = httpx.get(f"{api.url}/api/health", timeout=10)
     assert health.status_code == 503 and health.json()["workers"] == [], health.text
+    # one Schemathesis worker: with two, the same seed sometimes ended with 87-111 test cases instead of 202
     bodies = fuzz.run(api.url, TOKEN, examples=100, seed=20261212, phases="examples,fuzzing", cwd=api.data_dir,
-                      timeout=150, extra=STUDY_BODIES)
+                      timeout=150, extra=STUDY_BODIES, workers=1)
     assert bodies.returncode == 0, bodies.output[-6000:]
     every = fuzz.run(api.url, TOKEN, examples=10, seed=20261212, cwd=api.data_dir, timeout=150)
     assert every.returncode == 0, every.output[-6000:]

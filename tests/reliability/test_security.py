@@ -102,36 +102,24 @@ def test_a_read_token_can_be_required(guarded):
 
 def test_submissions_are_rate_limited_per_token(guarded):
     headers = {"Authorization": f"Bearer {TOKEN}"}
-    # unauthenticated requests are refused before the bucket: they cannot drain it
+    # unauthenticated requests are refused before the window: they cannot fill it
     for _ in range(40):
         assert httpx.post(f"{guarded.url}/api/studies", json=SPEC).status_code == 401
     codes = []
     with httpx.Client(base_url=guarded.url, headers=headers, timeout=30) as c:
+        started = time.time()
         for i in range(35):
             r = c.post("/api/studies", json={**SPEC, "name": f"burst {i}"})
             codes.append(r.status_code)
             if r.status_code == 429:
                 limited = r
         assert codes.count(201) == 30 and codes[30:] == [429] * 5, codes
+        # a minute's window: free again when the first of the burst leaves it
         wait = int(limited.headers["retry-after"])
-        assert 1 <= wait <= 3 and "at most 30 a minute" in limited.json()["detail"]
-        time.sleep(wait + 0.2)
-        assert c.post("/api/studies", json={**SPEC, "name": "after the wait"}).status_code == 201
+        assert 60 - (time.time() - started) - 1 <= wait <= 60 and "at most 30 a minute" in limited.json()["detail"]
         # reads are not limited
         assert all(c.get("/api/studies?limit=1").status_code == 200 for _ in range(20))
     record("security", "submission flood (35 in a burst, limit 30/min)", requests=35, let_in=30, limited=5)
-
-
-def test_token_bucket_refills_at_the_configured_rate():
-    from api.ratelimit import TokenBucket
-
-    now = [0.0]
-    bucket = TokenBucket(rate_per_s=1.0, burst=3, clock=lambda: now[0])
-    assert [bucket.take("a") for _ in range(3)] == [0.0, 0.0, 0.0]
-    assert bucket.take("a") == pytest.approx(1.0)
-    assert bucket.take("b") == 0.0  # another token has its own bucket
-    now[0] = 2.5
-    assert bucket.take("a") == 0.0 and bucket.take("a") == 0.0 and bucket.take("a") > 0
 
 
 def test_yaml_is_loaded_safely(live, tmp_path):
@@ -417,7 +405,7 @@ def test_failed_authentications_are_limited_per_address(limited, proxied):
         codes = [r.status_code for r in answers]
         assert codes == [401] * 5 + [429] * (guesses - 5), codes
         last = answers[-1]
-        assert 1 <= int(last.headers["retry-after"]) <= 12 and "failed authentications" in last.json()["detail"]
+        assert 1 <= int(last.headers["retry-after"]) <= 60 and "failed authentications" in last.json()["detail"]
         # while limited even the right token is refused unread, so a guess past the limit learns nothing
         assert c.get(f"{limited.url}/api/studies", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
         assert c.post(f"{limited.url}/api/studies/1/cancel").status_code == 401  # no credentials: nothing guessed

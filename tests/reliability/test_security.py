@@ -312,8 +312,9 @@ def test_yade_childrens_servers_are_out_of_reach(live):
         pytest.skip("no privilege for network namespaces here: the ports stay open (see docs/reliability.md)")
     study = submit(live, {"axial_strain_max": 0.08}, name="ports")
     wait_for(lambda: running_case(live, study["id"]), 120, "a running case", step=0.2)
-    out = subprocess.run(["pgrep", "-f", f"{live.data_dir}/work/"], capture_output=True, text=True).stdout.split()
-    assert out, "no YADE child seen"
+    # a running case has no child for a moment: before its first spawn and between preparation and run
+    out = wait_for(lambda: subprocess.run(["pgrep", "-f", f"{live.data_dir}/work/"], capture_output=True,
+                                          text=True).stdout.split(), 60, "a YADE child", step=0.1)
     time.sleep(1.5)  # the servers open right after start-up
     for pid in map(int, out):
         assert not _listening_ports(pid), f"child {pid} listens on {_listening_ports(pid)} in the host namespace"

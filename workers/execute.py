@@ -228,11 +228,15 @@ def _requeue(case_id: int, attempt_id: int, outcome: str, reason: str, out_dir: 
     the time limit, after a checkpoint): it is closed so, not as a failure, and the case is queued
     again at once, to resume from its checkpoints. After a stop its Celery message goes back to the
     queue (workers/stopping.py); after a time limit it is sent anew."""
-    requeued = _stored(f"requeuing case {case_id}", lambda session: case_store.requeue_case(
-        session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, reason=reason))
+    try:
+        requeued = _stored(f"requeuing case {case_id}", lambda session: case_store.requeue_case(
+            session=session, case_id=case_id, attempt_id=attempt_id, outcome=outcome, reason=reason))
+    except UNREACHABLE as error:
+        _gave_up(f"requeuing case {case_id}", attempt_id, error)
+        requeued = None  # neither requeued nor refused: the sweep decides
     if requeued:
         log.info("case %s %s and requeued: %s", case_id, outcome, reason)
-    else:  # a stale attempt: another has the case now
+    elif requeued is not None:  # a stale attempt: another has the case now
         log.warning("case %s: attempt %s had already ended; not requeued (%s)", case_id, attempt_id, reason)
     shutil.rmtree(out_dir, ignore_errors=True)
     if outcome == "interrupted":
@@ -315,7 +319,13 @@ def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
                                         **kwargs)
         return closed, trial_store.running_calibration_of(session=session, case_id=case_id) if closed else None
 
-    closed, calibration = _stored(f"storing case {case_id} ({outcome})", close)
+    try:
+        closed, calibration = _stored(f"storing case {case_id} ({outcome})", close)
+    except UNREACHABLE as error:
+        _gave_up(f"storing case {case_id} ({outcome})", attempt_id, error)
+        if kwargs.get("result_path"):  # no row will name it: the case's next attempt writes its own
+            files.resolve(kwargs["result_path"]).unlink(missing_ok=True)
+        return
     if not closed:  # a stale attempt (taken for lost, replaced): the case and its checkpoints are another's now
         log.warning("case %s: attempt %s had already ended; its late outcome (%s) is refused", case_id,
                     attempt_id, outcome)
@@ -329,6 +339,14 @@ def _finish(case_id: int, attempt_id: int, outcome: str, **kwargs: Any) -> None:
             calibrate.advance(calibration)
         except Exception:  # noqa: BLE001 - the case is stored; the sweeper moves the calibration on later
             log.exception("calibration %s could not move on after case %s", calibration, case_id)
+
+
+def _gave_up(what: str, attempt_id: int, error: Exception) -> None:
+    """Past db_patience_s: the attempt is left running in the database, and once it answers again a sweep
+    takes it for lost and queues the case anew, to resume from its checkpoints (kept for that)."""
+    log.error("gave up %s after %.0f s (GRAINLAB_DB_PATIENCE_S) with the database unreachable (%s); attempt %s "
+              "is left to a sweep, which queues the case again once the database answers", what,
+              get_settings().db_patience_s, why_unreachable(error), attempt_id)
 
 
 def _keep_log(out_dir: Path, relative: str) -> None:

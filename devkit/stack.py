@@ -106,6 +106,12 @@ class Stack:
                                   "--hostname", f"{name}-{self.queue}@%h", "--without-gossip", "--without-mingle"],
                            env)
 
+    def start_pilot(self, ends_at: float, name: str = "pilot") -> subprocess.Popen:
+        """What a Slurm job of ``grainlab workers slurm`` runs (workers/pilot.py), without Slurm: a worker
+        of this stack's queue that ends at ``ends_at`` (epoch seconds, as the job's script sets it)."""
+        return self._spawn(name, [sys.executable, "-m", "workers.pilot", "--concurrency", "1"],
+                           {"GRAINLAB_WORKER_ENDS_AT": f"{ends_at:.3f}"})
+
     def start_api(self, workers: int = 1) -> subprocess.Popen:
         """uvicorn serving the API; workers > 1: that many processes on the one port (as bin/stack's
         GRAINLAB_API_WORKERS)."""

@@ -5,28 +5,20 @@ docs/cluster.md says what each part needs of the shared data directory."""
 
 from __future__ import annotations
 
-import glob
-import ipaddress
-import os
-import shutil
 import subprocess
 import sys
-import tempfile
 import time
-import uuid
 from pathlib import Path
 
 import httpx
 import pytest
 import xarray as xr
 
+from devkit.hosts import PG_PORT, REDIS_PORT, Cluster, why_not_buildable
+from devkit.netns import Host, Network
 from storage.files import sha256
-from tests.hosts.netns import Host, Network, subnet_in_use, why_not_available
-from tests.stack import ROOT, TOKEN, stack_env, wait_for
+from tests.stack import wait_for
 
-SUBNET = ipaddress.ip_network("10.213.7.0/24")  # private, and checked unused before the hosts are built
-PG_PORT, REDIS_PORT, API_PORT = 55432, 56379, 58000  # each host's own; nothing else listens on its address
-PG_BIN = sorted(glob.glob("/usr/lib/postgresql/*/bin"))
 # one specimen shared by four short cases: two worker hosts each take some
 SPEC = {"name": "multi-host", "kind": "triaxial", "base": {"n_particles": 300, "axial_strain_max": 0.02},
         "sweep": {"grid": {"beta_r": [0.0, 0.1, 0.2, 0.3]}}}
@@ -35,125 +27,13 @@ LONG = {"name": "partition", "kind": "triaxial",
         "base": {"n_particles": 300, "axial_strain_max": 0.1, "shear_renewal_steps": 200, "beta_r": 0.15}}
 FAST_CHECKPOINTS = {"GRAINLAB_CHECKPOINT_INTERVAL_S": "1", "GRAINLAB_CHECKPOINT_MAX_SHARE": "1"}
 
-
-def _skip_reason() -> str | None:
-    reason = why_not_available()
-    if reason:
-        return reason
-    if not PG_BIN or not shutil.which("redis-server") or not shutil.which("runuser"):
-        return "Debian's PostgreSQL server (postgresql-15), redis-server and runuser are needed"
-    if subnet_in_use(SUBNET):
-        return f"the test subnet {SUBNET} is in use on this machine"
-    return None
-
-
-SKIP = _skip_reason()
+SKIP = why_not_buildable()
 pytestmark = pytest.mark.skipif(SKIP is not None, reason=SKIP or "")
-
-
-class Cluster:
-    """The four hosts, their servers and grainlab's parts, built and torn down by :func:`cluster`."""
-
-    def __init__(self, base: Path):
-        self.base = base
-        self.shared = base / "shared"            # the data directory: the one path every grainlab host sees
-        self.logs = base / "logs"                # the test's own, per process
-        self.shared.mkdir()
-        self.logs.mkdir()
-        self.queue = f"hosts-{uuid.uuid4().hex[:8]}"
-        self.net = Network(SUBNET, marker=str(self.shared))
-        self.db = self.net.add_host("db-host")
-        self.api = self.net.add_host("api-host")
-        self.workers = [self.net.add_host("worker-a"), self.net.add_host("worker-b")]
-        self.procs: dict[str, subprocess.Popen] = {}
-        # PostgreSQL refuses to run as root, and its files must be the postgres user's: a folder of its own
-        self.pg_dir = Path(tempfile.mkdtemp(prefix="grainlab-db-host-"))
-        shutil.chown(self.pg_dir, "postgres", "postgres")
-
-    @property
-    def database_url(self) -> str:
-        return f"postgresql+psycopg://postgres@{self.db.address}:{PG_PORT}/grainlab"
-
-    @property
-    def redis_url(self) -> str:
-        return f"redis://{self.db.address}:{REDIS_PORT}/0"
-
-    @property
-    def api_url(self) -> str:
-        return f"http://{self.api.address}:{API_PORT}"
-
-    def env(self) -> dict[str, str]:
-        return stack_env(self.shared, self.queue, self.database_url, self.redis_url, **FAST_CHECKPOINTS)
-
-    def _spawn(self, name: str, host: Host, argv: list[str], **kw) -> subprocess.Popen:
-        proc = self.net.spawn(host, argv, env=kw.pop("env", None) or self.env(), log=self.logs / f"{name}.log",
-                              **kw)
-        self.procs[name] = proc
-        return proc
-
-    def start_database(self) -> None:
-        data = self.pg_dir / "data"
-        subprocess.run(["runuser", "-u", "postgres", "--", f"{PG_BIN[-1]}/initdb", "-D", str(data), "-A", "trust",
-                        "-U", "postgres", "-E", "UTF8", "--no-sync"], check=True, capture_output=True, timeout=60)
-        with open(data / "pg_hba.conf", "a") as hba:
-            hba.write(f"host all all {SUBNET} trust\n")   # the test subnet's hosts, no one else
-        env = {"PATH": os.environ["PATH"], "LANG": "C.UTF-8"}
-        self._spawn("postgres", self.db, [f"{PG_BIN[-1]}/postgres", "-D", str(data), "-h", self.db.address,
-                                          "-p", str(PG_PORT), "-k", str(self.pg_dir), "-c", "fsync=off",
-                                          "-c", "full_page_writes=off", "-c", "max_connections=200"],
-                    env=env, user="postgres")
-        self._spawn("redis", self.db, ["redis-server", "--bind", self.db.address, "--port", str(REDIS_PORT),
-                                       "--protected-mode", "no", "--save", "", "--appendonly", "no",
-                                       "--dir", str(self.pg_dir)], env=env)
-        from sqlalchemy import create_engine, text
-
-        admin = self.database_url.rsplit("/", 1)[0] + "/postgres"
-
-        def created() -> bool:
-            engine = create_engine(admin, isolation_level="AUTOCOMMIT", connect_args={"connect_timeout": 2})
-            try:
-                with engine.connect() as conn:
-                    conn.execute(text("CREATE DATABASE grainlab"))
-                return True
-            except Exception:  # noqa: BLE001 - not accepting connections yet
-                return False
-            finally:
-                engine.dispose()
-
-        wait_for(created, 60, "PostgreSQL on the db host")
-
-    def start_grainlab(self) -> None:
-        self._spawn("api", self.api, [sys.executable, "-m", "uvicorn", "api.main:app", "--host", self.api.address,
-                                      "--port", str(API_PORT), "--no-proxy-headers"], cwd=ROOT)
-        for host in self.workers:
-            self._spawn(host.name, host, [sys.executable, "-m", "celery", "-A", "workers.app", "worker",
-                                          "--loglevel=INFO", "--concurrency=1", "--prefetch-multiplier=1",
-                                          "-Q", self.queue, "--hostname", f"{host.name}@%h", "--without-gossip",
-                                          "--without-mingle"], cwd=ROOT)
-
-        def both_workers_live():
-            try:
-                health = self.client().get("/api/health", timeout=3).json()
-            except (httpx.HTTPError, ValueError):
-                return None
-            names = health.get("workers") or []
-            return health if {n.split(":")[0] for n in names} == {h.name for h in self.workers} else None
-
-        wait_for(both_workers_live, 90, f"both worker hosts in /api/health (logs in {self.logs})", step=0.5)
-
-    def client(self) -> httpx.Client:
-        # from the root namespace, over the bridge; never through a proxy of the machine's environment
-        return httpx.Client(base_url=self.api_url, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=30,
-                            trust_env=False)
-
-    def destroy(self) -> None:
-        self.net.destroy()
-        shutil.rmtree(self.pg_dir, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
-    c = Cluster(tmp_path_factory.mktemp("hosts"))
+    c = Cluster(tmp_path_factory.mktemp("hosts"), env=FAST_CHECKPOINTS)
     try:
         c.start_database()
         c.start_grainlab()

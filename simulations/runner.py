@@ -16,6 +16,7 @@ import json
 import logging
 import os
 import re
+import shutil
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -88,9 +89,40 @@ def write_job(*, kind: CaseKind, params: BaseModel | dict[str, Any], mode: str, 
     return path
 
 
+QUIET_LAUNCH = Path(__file__).resolve().parent / "scripts" / "quiet_launch.py"
+
+
 def command(*, kind: CaseKind, job_path: Path, threads: int = 1, launcher: str = "yade") -> list[str]:
-    """argv of the child: YADE's launcher, headless, exiting when the script ends."""
-    return [launcher, "-n", "-j", str(int(threads)), "-x", str(kind.script_path), str(job_path)]
+    """argv of the child: YADE's launcher, headless, exiting when the script ends.
+
+    A launcher written in Python (Debian's is) runs through scripts/quiet_launch.py under its own
+    interpreter, so that it never opens its XMLRPC server and Python prompt; any other launcher
+    runs as it is, servers and all (workers.execute.isolation_prefix still hides them where it can).
+    """
+    yade_argv = ["-n", "-j", str(int(threads)), "-x", str(kind.script_path), str(job_path)]
+    found = launcher_interpreter(launcher)
+    if found is None:
+        return [launcher, *yade_argv]
+    interpreter, path = found
+    return [*interpreter, str(QUIET_LAUNCH), path, *yade_argv]
+
+
+@functools.lru_cache(maxsize=None)
+def launcher_interpreter(launcher: str) -> tuple[tuple[str, ...], str] | None:
+    """The interpreter named on the ``#!`` line of ``launcher`` (as a command: ``/usr/bin/python3.11``,
+    or ``/usr/bin/env python3``) and the launcher's full path, when that line names a Python; else None."""
+    path = shutil.which(launcher)
+    if path is None:
+        return None
+    try:
+        with open(path, "rb") as f:
+            first = f.readline(256).decode("utf-8", "replace")
+    except OSError:
+        return None
+    words = first[2:].split() if first.startswith("#!") else []
+    if not words or "python" not in os.path.basename(words[-1] if words[0].endswith("/env") else words[0]):
+        return None
+    return tuple(words), path
 
 
 @functools.lru_cache(maxsize=None)

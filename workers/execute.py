@@ -23,8 +23,8 @@ from core import redact
 from core.config import get_settings
 from core.fleet import worker_name
 from simulations import get_kind
-from simulations.runner import (child_env, command, launcher_yade_version, read_result, read_specimen_info,
-                                request_stop, write_job)
+from simulations.runner import (child_env, command, launcher_interpreter, launcher_yade_version, read_result,
+                                read_specimen_info, request_stop, write_job)
 from storage import cases as case_store
 from storage import files, results
 from storage import specimens as specimen_store
@@ -103,12 +103,11 @@ def _launch(kind_name: str, params: dict[str, Any], mode: str, specimen: Path, o
 def isolation_prefix() -> tuple[str, ...]:
     """How to give the YADE child a network namespace of its own.
 
-    YADE's launcher always opens an XMLRPC server on every interface (port 21000 and up; unauthenticated,
-    its ``stop()`` pauses the simulation) and a Python prompt (port 9000 and up; any local user who
-    guesses its 6-letter cookie runs code as the worker). Neither can be turned off from the command
-    line (``yade.remote.runServers()`` runs unless in MPI mode). In an empty network namespace both
-    still open, but nobody can reach them. Without the privilege for it, the child runs as before and
-    the worker says so once.
+    Run as a program, YADE's launcher opens an XMLRPC server on every interface (port 21000 and up;
+    unauthenticated, its ``stop()`` pauses the simulation) and a Python prompt (port 9000 and up; any
+    local user who guesses its 6-letter cookie runs code as the worker). simulations.runner.command
+    starts a Python launcher so that it opens neither; a namespace keeps the servers of any other
+    launcher out of reach. Without the privilege for it, the child runs without one.
     """
     if os.environ.get("GRAINLAB_CHILD_NETNS", "1") == "0":
         return ()
@@ -118,8 +117,9 @@ def isolation_prefix() -> tuple[str, ...]:
                 return prefix
         except (OSError, subprocess.SubprocessError):
             continue
-    log.warning("cannot give YADE children a network namespace of their own: their XMLRPC (21000+) and "
-                "Python prompt (9000+) servers are reachable")
+    if launcher_interpreter(get_settings().yade_command) is None:
+        log.warning("cannot give YADE children a network namespace of their own, and their launcher is not a "
+                    "Python script run quietly: their XMLRPC (21000+) and Python prompt (9000+) servers are reachable")
     return ()
 
 

@@ -73,6 +73,18 @@ class Network:
         run("ip", "link", "add", self.bridge, "type", "bridge")
         run("ip", "addr", "add", f"{gateway}/{self.network.prefixlen}", "dev", self.bridge)
         run("ip", "link", "set", self.bridge, "up")
+        self._forward = self._allow_forwarding()
+
+    def _allow_forwarding(self) -> list[str] | None:
+        """Let frames between the bridge's hosts through iptables' FORWARD chain, as Docker lets its own
+        bridge's: once dockerd has run, the chain's policy is DROP and bridged frames pass through it
+        (br_netfilter), so hosts on a bridge of their own cannot reach each other. The rule made, or
+        None when iptables is absent."""
+        if shutil.which("iptables") is None:
+            return None
+        rule = ["FORWARD", "-i", self.bridge, "-o", self.bridge, "-j", "ACCEPT"]
+        run("iptables", "-I", *rule)
+        return rule
 
     def add_host(self, name: str) -> Host:
         """A namespace with loopback up and an address on the bridge."""
@@ -147,4 +159,6 @@ class Network:
                 time.sleep(0.1)
             run("ip", "netns", "del", host.netns, check=False)
             run("ip", "link", "del", host.link, check=False)  # gone with its namespace's end, unless not moved
+        if self._forward:
+            run("iptables", "-D", *self._forward, check=False)
         run("ip", "link", "del", self.bridge, check=False)

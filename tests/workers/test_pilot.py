@@ -10,7 +10,7 @@ from datetime import datetime
 
 from tests.stack import Stack, wait_for
 
-SPEC = {"name": "pilot-time", "kind": "triaxial", "base": {"n_particles": 300, "axial_strain_max": 0.05},
+SPEC = {"name": "pilot-time", "kind": "triaxial", "base": {"n_particles": 300, "axial_strain_max": 0.3},
         "sweep": {"grid": {"beta_r": [0.0, 0.3]}}}
 STARTUP_S = 25.0  # the most a pilot may take to start and be ready for its first case, on a busy machine
 LEFT = 0.8  # the share of the expected duration left when the case reaches the pilot: too little to take it

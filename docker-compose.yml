@@ -14,12 +14,17 @@ services:
   migrate:
     build: .
     image: grainlab:latest
-    command: ["python", "-m", "storage.migrate", "upgrade", "head"]
+    # as root only to hand a data volume of an older, root-run image to the service's user; then as it
+    user: "0"
+    command: ["sh", "-c", "find /data ! -user grainlab -exec chown grainlab:grainlab {} + &&
+              exec setpriv --reuid=grainlab --regid=grainlab --init-groups python -m storage.migrate upgrade head"]
     environment: &grainlab-env
       GRAINLAB_REDIS_URL: redis://redis:6379/0
       GRAINLAB_DATA_DIR: /data
       GRAINLAB_DATABASE_URL: ${GRAINLAB_DATABASE_URL:-}
       GRAINLAB_API_TOKEN: ${GRAINLAB_API_TOKEN:-dev-token}
+      # production: every service refuses to start with the default token above
+      GRAINLAB_ENVIRONMENT: ${GRAINLAB_ENVIRONMENT:-development}
       # the service name answers too (containers of this network call http://api:8000)
       GRAINLAB_ALLOWED_HOSTS: api,${GRAINLAB_ALLOWED_HOSTS:-}
       GRAINLAB_TRUSTED_PROXIES: ${GRAINLAB_TRUSTED_PROXIES:-}
@@ -31,14 +36,16 @@ services:
     restart: "no"
 
   api:
+    build: .
     image: grainlab:latest
     # X-Forwarded-* are believed from GRAINLAB_TRUSTED_PROXIES only, not by uvicorn
     command: ["uvicorn", "api.main:app", "--host", "0.0.0.0", "--port", "8000", "--no-proxy-headers"]
     environment: *grainlab-env
     volumes:
       - grainlab-data:/data
+    # on this machine's loopback only, unless GRAINLAB_BIND says otherwise (0.0.0.0: every interface)
     ports:
-      - "${GRAINLAB_PORT:-8000}:8000"
+      - "${GRAINLAB_BIND:-127.0.0.1}:${GRAINLAB_PORT:-8000}:8000"
     depends_on:
       redis:
         condition: service_healthy
@@ -50,6 +57,7 @@ services:
       retries: 12
 
   worker:
+    build: .
     image: grainlab:latest
     command: ["celery", "-A", "workers.app", "worker", "--loglevel=INFO", "--concurrency=1",
               "--prefetch-multiplier=1", "-Q", "grainlab"]
@@ -58,6 +66,13 @@ services:
     # are interrupted and requeued within seconds (docs/reliability.md); SIGKILL only after the grace
     stop_signal: SIGTERM
     stop_grace_period: 25s
+    # the worker answers its broker's ping (Celery's remote control, over Redis)
+    healthcheck:
+      test: ["CMD-SHELL", "celery -A workers.app inspect ping -d celery@$$HOSTNAME --timeout 10 >/dev/null"]
+      interval: 30s
+      timeout: 20s
+      retries: 3
+      start_period: 20s
     volumes:
       - grainlab-data:/data
     depends_on:

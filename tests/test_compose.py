@@ -1,4 +1,5 @@
-"""docker-compose.yml is valid and has the services DESIGN.md names (no engine runs here to start it)."""
+"""docker-compose.yml is valid and has the services DESIGN.md names; `make test-compose` (tests/compose/) builds
+and runs it."""
 
 from __future__ import annotations
 
@@ -15,13 +16,13 @@ from core.config import Settings
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def compose_config(env: dict[str, str] | None = None) -> dict:
-    """`docker-compose config`: the file as the tool resolves it, variables substituted from env."""
+def compose_config(env: dict[str, str] | None = None, files: tuple[str, ...] = ("docker-compose.yml",)) -> dict:
+    """`docker-compose config`: the files as the tool resolves them, variables substituted from env."""
     tool = shutil.which("docker-compose")
     if tool is None:
         pytest.fail("docker-compose is missing; `make test` installs Debian's package")
-    out = subprocess.run([tool, "-f", str(ROOT / "docker-compose.yml"), "config"], capture_output=True, text=True,
-                         cwd=ROOT, check=False, env=env)
+    out = subprocess.run([tool, *(arg for f in files for arg in ("-f", str(ROOT / f))), "config"],
+                         capture_output=True, text=True, cwd=ROOT, check=False, env=env)
     assert out.returncode == 0, out.stderr
     return yaml.safe_load(out.stdout)
 
@@ -77,7 +78,30 @@ def test_compose_api_answers_its_healthcheck_and_service_name(monkeypatch):
 def test_compose_migrates_the_database_before_the_api_and_the_worker_start():
     """They refuse a database behind the code: a one-off service upgrades it first (storage/MIGRATIONS.md)."""
     services = compose_config()["services"]
-    assert services["migrate"]["command"][-4:] == ["-m", "storage.migrate", "upgrade", "head"]
+    assert "python -m storage.migrate upgrade head" in " ".join(services["migrate"]["command"])
     for service in ("api", "worker"):
         assert services[service]["depends_on"]["migrate"]["condition"] == "service_completed_successfully", service
     assert services["migrate"]["environment"] == services["api"]["environment"]  # the same database
+
+
+def test_compose_builds_the_image_for_every_service_that_uses_it_and_binds_loopback():
+    """Compose v1 and v2 alike build grainlab:latest instead of pulling it (no registry has it)."""
+    services = compose_config({k: v for k, v in os.environ.items() if not k.startswith("GRAINLAB_")})["services"]
+    for name, service in services.items():
+        if service.get("image", "").startswith("grainlab"):
+            assert "build" in service, name
+    assert [p["host_ip"] if isinstance(p, dict) else str(p).split(":")[0] for p in services["api"]["ports"]] \
+        == ["127.0.0.1"]
+    for name in ("redis", "api", "worker"):
+        assert services[name]["healthcheck"]["test"], name
+
+
+def test_the_postgres_file_puts_every_grainlab_service_on_its_healthy_database():
+    config = compose_config(files=("docker-compose.yml", "docker-compose.postgres.yml"))
+    services = config["services"]
+    assert "postgres" in services and "healthcheck" in services["postgres"]
+    for name in ("migrate", "api", "worker"):
+        url = services[name]["environment"]["GRAINLAB_DATABASE_URL"]
+        assert url.startswith("postgresql+psycopg://grainlab:") and url.endswith("@postgres:5432/grainlab"), name
+        assert services[name]["depends_on"]["postgres"]["condition"] == "service_healthy", name
+    assert "ports" not in services["postgres"]  # reached by the stack's network only

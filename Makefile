@@ -15,7 +15,7 @@ TEST_JOBS ?= 2
 
 export GRAINLAB_PORT := $(PORT)
 
-.PHONY: demo test test-budget up down status install lock migrate revision test-deps validate-triaxial validate-impact reliability fuzz goldens clean
+.PHONY: demo test test-compose test-budget up down status install lock migrate revision test-deps validate-triaxial validate-impact reliability fuzz goldens clean
 
 install:
 	@bin/stack install
@@ -67,6 +67,14 @@ test-deps: install
 
 test: test-deps
 	.venv/bin/python -m pytest -n $(TEST_JOBS) --dist loadfile $(PYTEST_ARGS)
+
+# The compose stack as a user runs it (tests/compose/test_stack.py): needs root; starts dockerd when none
+# answers, makes stand-in base images when none can be pulled, and removes what it made.
+test-compose: test-deps
+	@for pkg in docker.io debootstrap; do dpkg -s $$pkg >/dev/null 2>&1 || need="$$need $$pkg"; done; \
+	  if [ -n "$$need" ]; then echo "[grainlab] installing$$need (apt)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$need >/dev/null; fi
+	GRAINLAB_TEST_COMPOSE=1 .venv/bin/python -m pytest -p no:xdist -s tests/compose $(PYTEST_ARGS)
 
 # The whole suite with each test's wall and CPU time recorded, then the table per test file
 # (tests/README.md); GNU time gives the totals of pytest and all its children.

@@ -150,6 +150,8 @@ def _running_child(container: str) -> bool:
 def test_a_study_runs_through_the_stack_and_its_dataset_downloads(compose, tmp_path):
     started = time.monotonic()
     worker = compose.container("worker")
+    for container in (worker, compose.container("api")):  # the image's own user, not root
+        assert images.docker("exec", container, "id", "-un", check=True).stdout.strip() == "grainlab"
     with compose.client() as c:
         study = _study(c, "compose", [0.0, 0.2])
         # YADE's XMLRPC server and Python prompt: nothing listens in the worker's container while a case runs

@@ -47,11 +47,15 @@ class Compose:
         tool = shutil.which("docker-compose")
         self.argv = [tool] if tool else ["docker", "compose"]
 
+    def command(self, *args: str) -> list[str]:
+        """The tool's argv for ``args`` on this project and its files."""
+        return [*self.argv, *self.files, "-p", self.project, *args]
+
     def __call__(self, *args: str, timeout: float = 1800) -> subprocess.CompletedProcess:
         with open(self.log, "a") as log:
             log.write(f"$ docker-compose {' '.join(args)}\n")
             log.flush()
-            done = subprocess.run([*self.argv, *self.files, "-p", self.project, *args],
+            done = subprocess.run(self.command(*args),
                                   cwd=ROOT, env=self.env, stdout=log, stderr=subprocess.STDOUT, timeout=timeout)
         if done.returncode != 0:
             raise AssertionError(f"docker-compose {' '.join(args)} failed; its output ends:\n{self.tail()}")
@@ -60,7 +64,7 @@ class Compose:
     def container(self, service: str) -> str:
         """The id of the service's (first) container."""
         with open(self.log, "a") as log:
-            done = subprocess.run([*self.argv, *self.files, "-p", self.project, "ps", "-q", service], cwd=ROOT,
+            done = subprocess.run(self.command("ps", "-q", service), cwd=ROOT,
                                   env=self.env, stdout=subprocess.PIPE, stderr=log, text=True, timeout=60, check=True)
         return done.stdout.split()[0]
 
@@ -238,7 +242,7 @@ def test_compose_stop_interrupts_a_case_at_a_checkpoint_and_start_resumes_it(com
 
 
 def test_production_refuses_the_default_token(compose):
-    done = subprocess.run([*compose.argv, *compose.files, "-p", compose.project, "run", "--rm",
-                           "--no-deps", "-e", "GRAINLAB_ENVIRONMENT=production", "-e", "GRAINLAB_API_TOKEN=dev-token",
-                           "api"], cwd=ROOT, env=compose.env, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(compose.command("run", "--rm", "--no-deps", "-e", "GRAINLAB_ENVIRONMENT=production",
+                                          "-e", "GRAINLAB_API_TOKEN=dev-token", "api"),
+                          cwd=ROOT, env=compose.env, capture_output=True, text=True, timeout=300)
     assert done.returncode != 0 and "GRAINLAB_API_TOKEN must be set in production" in done.stdout + done.stderr, done

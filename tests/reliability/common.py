@@ -45,6 +45,12 @@ def running_case(stack: Stack, study_id: int):
     return next((x for x in cases_of(stack, study_id) if x["state"] == "running"), None)
 
 
+def listening_ports(pid: int) -> set[int]:
+    """The TCP ports process ``pid`` listens on in this network namespace (``ss``)."""
+    out = subprocess.run(["ss", "-Htlnp"], capture_output=True, text=True).stdout
+    return {int(line.split()[3].rsplit(":", 1)[1]) for line in out.splitlines() if f"pid={pid}," in line}
+
+
 def states(stack: Stack, study_id: int) -> dict[str, int]:
     out: dict[str, int] = {}
     for case in cases_of(stack, study_id):

@@ -19,7 +19,7 @@ import pytest
 from devkit import synthetic
 from tests.stack import ROOT, TOKEN, Stack
 
-from .common import TINY, cases_of, raw_http, record, running_case, submit, wait_for
+from .common import TINY, cases_of, listening_ports, raw_http, record, running_case, submit, wait_for
 
 SPEC = {"name": "sec", "kind": "triaxial", "base": {**TINY}}
 
@@ -304,11 +304,6 @@ def test_downloads_cannot_escape_the_data_directory(live, tmp_path):
            let_in=0)
 
 
-def _listening_ports(pid: int) -> set[int]:
-    out = subprocess.run(["ss", "-Htlnp"], capture_output=True, text=True).stdout
-    return {int(line.split()[3].rsplit(":", 1)[1]) for line in out.splitlines() if f"pid={pid}," in line}
-
-
 def test_yade_childrens_servers_are_out_of_reach(live):
     """YADE's launcher opens an XMLRPC server (21000+, on every interface, unauthenticated) and a Python
     prompt (9000+); the worker starts it so that it opens neither (and, where it may, in a network
@@ -320,7 +315,7 @@ def test_yade_childrens_servers_are_out_of_reach(live):
                                           text=True).stdout.split(), 60, "a YADE child", step=0.1)
     time.sleep(1.5)  # the servers open right after start-up
     for pid in map(int, out):
-        assert not _listening_ports(pid), f"child {pid} listens on {_listening_ports(pid)} in the host namespace"
+        assert not listening_ports(pid), f"child {pid} listens on {listening_ports(pid)} in the host namespace"
     assert live.wait_study(study["id"], timeout=180)["state"] == "done"
     record("security", "YADE child XMLRPC/Python prompt reachable from the host", requests=1, let_in=0)
 

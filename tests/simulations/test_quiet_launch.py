@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from simulations.runner import QUIET_LAUNCH, child_env, launcher_interpreter
+from tests.reliability.common import listening_ports
 
 pytestmark = pytest.mark.skipif(shutil.which("yade") is None, reason="yade not installed")
 
@@ -37,18 +38,13 @@ def _quiet(script: Path, *args: str) -> list[str]:
     return [*interpreter, str(QUIET_LAUNCH), path, "-n", "-j", "1", "-x", str(script), *args]
 
 
-def _listening(pid: int) -> set[int]:
-    out = subprocess.run(["ss", "-Htlnp"], capture_output=True, text=True).stdout
-    return {int(line.split()[3].rsplit(":", 1)[1]) for line in out.splitlines() if f"pid={pid}," in line}
-
-
 def _ports_while_running(argv: list[str], ready: Path) -> tuple[set[int], subprocess.CompletedProcess]:
     proc = subprocess.Popen(argv, env=child_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not ready.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     assert ready.exists(), proc.communicate()
-    ports = _listening(proc.pid)
+    ports = listening_ports(proc.pid)
     out, err = proc.communicate(timeout=60)
     return ports, subprocess.CompletedProcess(argv, proc.returncode, out, err)
 
